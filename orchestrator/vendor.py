@@ -33,7 +33,8 @@ An entry is the vendor's variable name, or a table with ``name`` and optionally:
 
 With all of them, our value = sign * (factor * vendor value + offset), where factor and offset
 come from the unit when not given. Every port of the contract must be mapped except the ones the
-contract marks optional (the coupling's expansion outputs, all or none); parameters are
+contract marks optional (the coupling's expansion outputs, the motor's expansion inputs
+``flange.stiffness``, ``flange.damping``, ``flange.twist_rate``: all or none); parameters are
 optional (an unmapped one keeps the vendor's default), but a value the system sets on the
 component must reach a mapped port or parameter.
 """
@@ -264,10 +265,11 @@ def replace_component(spec, name: str, fmu: Path, mapping: Mapping):
     """The system ``spec`` with component ``name`` played by the vendor's ``fmu`` through ``mapping``.
 
     Every connection of the component is re-targeted to the vendor's variable with the mapping's
-    conversion folded into its factor and offset (a connection from an optional port the map
+    conversion folded into its factor and offset (a connection from or to an optional port the map
     leaves out is dropped: the input it fed keeps its start value, e.g. the drillstring's
-    coupling-expansion inputs stay 0 and the coupling torque is held over each step), and the component's values (parameters and
-    input start values, in our units) are converted onto the vendor's names. The returned
+    coupling-expansion inputs stay 0 and the coupling torque is held over each step, and a vendor
+    motor without the expansion inputs gets the torque held), and the component's values
+    (parameters and input start values, in our units) are converted onto the vendor's names. The returned
     system's ``aliases`` keep our contract names usable: values given later through
     ``with_values`` and signals recorded by its master (``("motor", "i")``) are converted.
 
@@ -297,6 +299,8 @@ def replace_component(spec, name: str, fmu: Path, mapping: Mapping):
     for c in spec.connections:
         if c.source == name and c.source_var in optional and c.source_var not in port_maps:
             continue  # an optional output the vendor does not provide: the target keeps its start value
+        if c.target == name and c.target_var in optional and c.target_var not in port_maps:
+            continue  # an optional input the vendor does not take (a motor without the coupling's expansion)
         for comp, var in ((c.source, c.source_var), (c.target, c.target_var)):
             if comp == name and var not in port_maps:
                 raise InputError(f"connection {c.source}.{c.source_var} -> {c.target}.{c.target_var}: {name}.{var} "

@@ -16,9 +16,11 @@ Conventions (Modelica flanges, integral causality at every boundary):
   efforts about the communication point (stiffness and damping of the torque, slope and curvature
   of the shortening, and the twist, twist rate and motor-side flange motion they were taken at);
   the drillstring evaluates the expanded law with its own top angle and speed at every internal
-  step, the motor side extrapolated at constant speed. These connections are optional: without them the drillstring's
-  slope inputs keep their start value 0 and the torque is held over the step (the coupling
-  contract marks them ``optional``, so a vendor coupling need not provide them);
+  step, the motor side extrapolated at constant speed, and the motor likewise with its own flange
+  motion, the string top extrapolated at constant speed. These connections are optional: without
+  them the slope inputs keep their start value 0 and the torque is held over the step (the
+  contracts mark them ``optional``, so a vendor coupling need not provide them and a vendor motor
+  need not take them);
 * axial positions are depths (positive downward) from the static operating point.
 """
 
@@ -81,6 +83,13 @@ MOTOR = Component(
     (
         Port("v", INPUT, "V", "supply voltage; its sign sets the direction (positive: clockwise seen from above)", 12.0),
         Port("flange.tau", INPUT, "N.m", "torque acting on the motor at its output flange"),
+        # the load's expansion about the communication point: 0 (the start values) hold flange.tau
+        Port("flange.stiffness", INPUT, "N.m/rad", "stiffness of the load at the flange, -d flange.tau / d flange.phi, "
+             "at the communication point (0 with flange.damping 0: flange.tau held over the step)", optional=True),
+        Port("flange.damping", INPUT, "N.m.s/rad", "damping of the load at the flange, -d flange.tau / d flange.w, "
+             "at the communication point", optional=True),
+        Port("flange.twist_rate", INPUT, "rad/s", "flange speed minus the speed of the load's far end at the "
+             "communication point (the far end is extrapolated at that speed through the step)", optional=True),
         Port("flange.w", OUTPUT, "rad/s", "output flange angular speed"),
         Port("flange.phi", OUTPUT, "rad", "output flange angle"),
         Port("i", OUTPUT, "A", "armature current"),
@@ -201,6 +210,9 @@ CONNECTIONS = (
     ("drillstring", "top.phi", "coupling", "flange_b.phi"),
     ("drillstring", "top.w", "coupling", "flange_b.w"),
     ("coupling", "flange_a.tau", "motor", "flange.tau"),
+    ("coupling", "stiffness", "motor", "flange.stiffness"),
+    ("coupling", "damping", "motor", "flange.damping"),
+    ("coupling", "twist_rate", "motor", "flange.twist_rate"),
     ("coupling", "flange_b.tau", "drillstring", "top.tau"),
     ("coupling", "shortening", "drillstring", "top.shortening"),
     ("coupling", "shortening_rate", "drillstring", "top.shortening_rate"),

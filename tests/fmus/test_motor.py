@@ -53,10 +53,68 @@ def test_one_call_step_is_the_rk4_advance_with_the_outputs_in_port_order_and_ref
     c = np.array([p[k] for k in ("R", "L", "k", "J", "b", "ratio", "eta")])
     x, reference = np.zeros(3), np.zeros(3)
     out = np.full(3, -1.0)
-    assert motor.motor_step(x, np.array([12.0, -0.05]), out, 5e-5, 20, c)
+    assert motor.motor_step(x, np.array([12.0, -0.05, 0.0, 0.0, 0.0]), out, 5e-5, 20, c)
     motor.motor_advance(reference, 12.0, -0.05, 5e-5, 20, *c)
     assert np.array_equal(x, reference) and np.array_equal(out, reference[[1, 2, 0]])  # w, phi, i
     assert out[0] > 0.1  # it turned
     before = out.copy()
-    assert not motor.motor_step(x, np.array([np.nan, 0.0]), out, 5e-5, 20, c)
+    assert not motor.motor_step(x, np.array([np.nan, 0.0, 0.0, 0.0, 0.0]), out, 5e-5, 20, c)
     assert np.array_equal(out, before)  # the last finite outputs stay
+
+
+def _spring_load_system(p, v, k_c, c_c, w_far, t_end, h_comm, expand):
+    """The motor driving a linear torsional spring-damper whose far end turns at ``w_far``,
+    co-simulated: the spring's torque evaluated at each communication point of ``h_comm`` and
+    either held through the step or followed with the load's expansion."""
+    c = np.array([p[k] for k in ("R", "L", "k", "J", "b", "ratio", "eta")])
+    x = np.zeros(3)
+    n_sub = max(1, int(round(h_comm / 5e-5)))
+    phi_far = 0.0
+    for _ in range(int(round(t_end / h_comm))):
+        twist, rate = x[2] - phi_far, x[1] - w_far
+        tau = -(k_c * twist + c_c * rate)  # the spring's torque acting on the motor
+        u = np.array([v, tau, k_c, c_c, rate]) if expand else np.array([v, tau, 0.0, 0.0, 0.0])
+        assert motor.motor_step(x, u, np.zeros(3), h_comm / n_sub, n_sub, c)
+        phi_far += w_far * h_comm
+    return x
+
+
+def test_following_the_load_expansion_is_exact_for_a_linear_load_and_second_order_against_a_held_torque():
+    """With a linear spring-damper load whose far end turns at constant speed, the expansion IS
+    the load: the co-simulated motor must then match the motor integrated with the spring inside
+    (one RK4 system) whatever the communication step, while a held torque lags it by O(step)."""
+    p = validate(motor.PARAMETERS, {})
+    k_c, c_c, w_far = 0.5, 2e-3, 5.0
+    # the reference: motor and spring in one RK4 system at 5 us
+    r, J = p["ratio"], p["J"]
+
+    def rhs(y):
+        i, w, phi, phi_far = y
+        tau = -(k_c * (phi - phi_far) + c_c * (w - w_far))
+        return np.array([(12.0 - p["R"] * i - p["k"] * r * w) / p["L"],
+                         (p["eta"] * r * (p["k"] * i - p["b"] * r * w) + tau) / (J * r * r), w, w_far])
+
+    y, h = np.zeros(4), 5e-6
+    for _ in range(int(round(0.2 / h))):
+        a = rhs(y)
+        b = rhs(y + 0.5 * h * a)
+        c = rhs(y + 0.5 * h * b)
+        d = rhs(y + h * c)
+        y = y + h / 6 * (a + 2 * b + 2 * c + d)
+    ref = y[:3]
+    held = {hc: _spring_load_system(p, 12.0, k_c, c_c, w_far, 0.2, hc, False) for hc in (2e-3, 1e-3)}
+    followed = {hc: _spring_load_system(p, 12.0, k_c, c_c, w_far, 0.2, hc, True) for hc in (2e-3, 1e-3)}
+    for hc in (2e-3, 1e-3):
+        assert followed[hc] == pytest.approx(ref, rel=1e-6)  # exact up to the motor's own RK4 step
+    err = {hc: abs(held[hc][1] - ref[1]) for hc in held}  # speed error of the held torque
+    assert err[1e-3] > 1e-4 * abs(ref[1])  # the held torque's error is real...
+    assert 1.7 < err[2e-3] / err[1e-3] < 2.3  # ...and first order in the step
+
+
+def test_zero_load_stiffness_and_damping_hold_the_torque_bit_for_bit():
+    p = validate(motor.PARAMETERS, {})
+    c = np.array([p[k] for k in ("R", "L", "k", "J", "b", "ratio", "eta")])
+    a, b = np.zeros(3), np.zeros(3)
+    motor.motor_step(a, np.array([12.0, -0.05, 0.0, 0.0, 3.0]), np.zeros(3), 5e-5, 20, c)
+    motor.motor_advance(b, 12.0, -0.05, 5e-5, 20, *c)
+    assert np.array_equal(a, b)

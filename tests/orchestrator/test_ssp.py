@@ -335,7 +335,8 @@ def test_cli_exports_a_valid_archive_and_reports_bad_input(tmp_path, capsys):
     assert main(["ssp", "export", "--out", str(out)]) == 0
     read_ssd(str(out), validate=True)
     assert main(["ssp", "show", str(out)]) == 0
-    assert "16 connections" in capsys.readouterr().out  # 8 efforts and motions, 8 of the coupling's expansion
+    # 8 efforts and motions, 8 of the coupling's expansion into the drillstring, 3 into the motor
+    assert "19 connections" in capsys.readouterr().out
     bad = tmp_path / "bad.ssp"
     bad.write_text("nope")
     assert main(["ssp", "show", str(bad)]) == 2
