@@ -2,21 +2,27 @@
 run monolithically in one process, RMS of each surface signal, every scenario.
 
     python tests/benchmarks/bench_cosim_accuracy.py [--duration 5] [--seed 0] [--skip 1] [--method gauss-seidel]
-                                                    [--half-step]
+                                                    [--half-step] [--sensitivity] [--seeds N]
 
 Prints, per scenario and surface signal, the relative difference of the RMS values
 |RMS(co-sim) - RMS(monolithic)| / RMS(monolithic) [%] over the run after ``--skip`` seconds (the
 start-up from rest), and the worst over all scenarios. Target: <= 1 % for every entry.
 
-``--seeds N`` compares instead, per scenario and signal, the mean RMS over seeds 0..N-1 of the
-co-simulation with that of the monolithic run, and the range of the single-run differences: for
-chaotic runs a single trajectory cannot match to 1 %, a mean over runs tells whether the interface
-is biased.
-
 ``--half-step`` adds, per entry, the same difference between the monolithic run and the monolithic
 run with the drillstring's internal step halved: how far the reference itself moves with its
-discretisation (chaotic runs, whirl and bounce, move by several per cent), to tell the
-co-simulation's interface error from the reference's own spread.
+discretisation.
+
+``--sensitivity`` adds, per entry, how far the monolithic run moves when its supply voltage is
+changed by 1e-7 of itself (1.2 uV in 12 V) and, separately, its initial lateral bow by 1e-7 of
+itself (the larger of the two). Both are far below any interface error: an entry that moves by
+about 1 % under them is decided by the trajectory's sensitivity (impacts, grazing wall contact,
+stick-slip transitions), and no co-simulation short of a bit-identical replay of the monolithic
+run can match its single-run RMS to 1 %.
+
+``--seeds N`` compares instead, per scenario and signal, the mean RMS over seeds 0..N-1 of the
+co-simulation with that of the monolithic run, with a bootstrap 95 % interval (runs resampled)
+of that relative difference, and the range of the single-run differences: the ensemble the
+training sets are drawn from, and the comparison that stays meaningful for sensitive runs.
 """
 
 from __future__ import annotations
@@ -39,22 +45,49 @@ def rms(x) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
 
 
-def compare(master, values: dict, duration: float, step: float, skip: float, half_step: bool = False) -> dict:
+PERTURBATION = 1e-7  # relative change of the supply voltage and of the initial bow (--sensitivity)
+
+
+def scenarios(args) -> list:
+    names = [n.strip() for n in args.scenarios.split(",") if n.strip()] or list(library())
+    for n in names:
+        get_scenario(n)  # an unknown name is refused with the library's list
+    return names
+
+
+def perturbed(values: dict, eps: float = PERTURBATION) -> list:
+    """The run's values with the supply voltage, and separately the initial lateral bow (when the
+    run has one), scaled by 1 + ``eps``."""
+    motor = dict(values.get("motor", {}))
+    motor["v"] = motor.get("v", 12.0) * (1.0 + eps)
+    out = [dict(values, motor=motor)]
+    ds = dict(values.get("drillstring", {}))
+    if ds.get("lateral_disturbance", 0.0) > 0.0:
+        ds["lateral_disturbance"] *= 1.0 + eps
+        out.append(dict(values, drillstring=ds))
+    return out
+
+
+def compare(master, values: dict, duration: float, step: float, skip: float, half_step: bool = False,
+            sensitivity: bool = False) -> dict:
     """{signal name: (RMS co-sim, RMS monolithic, relative difference[, relative difference of the
-    monolithic run at half the internal step])} for one run."""
+    monolithic run at half the internal step][, largest relative difference of the perturbed
+    monolithic runs])} for one run."""
     cosim = master.run(duration, values=values, record=SURFACE)
     mono = run_monolithic(values, duration, step, record=SURFACE)
+    k = int(round(skip / step))
+    extra = []
     if half_step:
         ds = dict(values.get("drillstring", {}))
         ds["max_step"] = Drillstring(ds).dt_max / 2
-        fine = run_monolithic(dict(values, drillstring=ds), duration, step, record=SURFACE)
-    k = int(round(skip / step))
+        extra.append([run_monolithic(dict(values, drillstring=ds), duration, step, record=SURFACE)])
+    if sensitivity:
+        extra.append([run_monolithic(v, duration, step, record=SURFACE) for v in perturbed(values)])
     out = {}
     for sig in MEASUREMENTS:
         a, b = rms(cosim[sig.source][k:]), rms(mono[sig.source][k:])
-        out[sig.name] = (a, b, abs(a - b) / b)
-        if half_step:
-            out[sig.name] += (abs(rms(fine[sig.source][k:]) - b) / b,)
+        out[sig.name] = (a, b, abs(a - b) / b) + tuple(
+            max(abs(rms(r[sig.source][k:]) - b) / b for r in runs) for runs in extra)
     return out
 
 
@@ -67,6 +100,10 @@ def main():
     ap.add_argument("--method", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
     ap.add_argument("--half-step", action="store_true",
                     help="also print the monolithic run against itself at half the internal step")
+    ap.add_argument("--sensitivity", action="store_true",
+                    help="also print how far the monolithic run moves when its supply voltage or initial bow "
+                         f"changes by {PERTURBATION:g} of itself")
+    ap.add_argument("--scenarios", default="", help="comma-separated scenario names (default: every scenario)")
     ap.add_argument("--seeds", type=int, default=0,
                     help="compare mean RMS values over seeds 0..N-1 instead of one run per scenario")
     args = ap.parse_args()
@@ -77,13 +114,24 @@ def main():
           f"seed {args.seed}, RMS after {args.skip:g} s: relative difference [%]")
     if args.half_step:
         print("in brackets: monolithic vs monolithic at half the internal step [%] (the reference's own spread)")
-    print(f"{'scenario':<9}" + "".join(f"{n:>22}" for n in names))
+    if args.sensitivity:
+        print(f"in braces: monolithic vs monolithic with the supply voltage or the initial bow changed by "
+              f"{PERTURBATION:g} of itself [%] (the run's sensitivity)")
+    width = 22 + 9 * args.half_step + 9 * args.sensitivity
+    print(f"{'scenario':<9}" + "".join(f"{n:>{width}}" for n in names))
     worst = {n: (0.0, "") for n in names}
     with builtin_master(SolverSettings(step_size=args.step, method=args.method)) as master:
-        for scen in library():
+        for scen in scenarios(args):
             values = get_scenario(scen).sample(args.seed)
-            res = compare(master, values, args.duration, args.step, args.skip, args.half_step)
-            cell = (lambda r: f"{100 * r[2]:13.3f} ({100 * r[3]:6.3f})") if args.half_step else (lambda r: f"{100 * r[2]:22.3f}")
+            res = compare(master, values, args.duration, args.step, args.skip, args.half_step, args.sensitivity)
+
+            def cell(r):
+                text = f"{100 * r[2]:.3f}"
+                if args.half_step:
+                    text += f" ({100 * r[3]:6.3f})"
+                if args.sensitivity:
+                    text += f" {{{100 * r[-1]:6.3f}}}"
+                return f"{text:>{width}}"
             print(f"{scen:<9}" + "".join(cell(res[n]) for n in names), flush=True)
             for n in names:
                 if res[n][2] > worst[n][0]:
@@ -95,19 +143,28 @@ def main():
 
 def over_seeds(args, names) -> None:
     print(f"co-simulation ({args.method}, {args.step * 1e3:g} ms step) vs monolithic, {args.duration:g} s runs, "
-          f"seeds 0..{args.seeds - 1}: |mean RMS co-sim - mean RMS monolithic| / mean RMS monolithic [%] "
-          "(in brackets: the range of single-run differences [%])")
-    print(f"{'scenario':<9}" + "".join(f"{n:>28}" for n in names))
+          f"seeds 0..{args.seeds - 1}: |mean RMS co-sim - mean RMS monolithic| / mean RMS monolithic [%], "
+          "its bootstrap 95 % interval (signed, runs resampled) and the largest single-run difference [%]")
+    print(f"{'scenario':<9}" + "".join(f"{n:>34}" for n in names))
+    rng = np.random.default_rng(0)
+    worst = {n: (0.0, "") for n in names}
     with builtin_master(SolverSettings(step_size=args.step, method=args.method)) as master:
-        for scen in library():
+        for scen in scenarios(args):
             runs = [compare(master, get_scenario(scen).sample(seed), args.duration, args.step, args.skip)
                     for seed in range(args.seeds)]
             cells = []
             for n in names:
                 a, b = np.array([r[n][0] for r in runs]), np.array([r[n][1] for r in runs])
-                single = 100 * np.abs(a - b) / b
-                cells.append(f"{100 * abs(a.mean() - b.mean()) / b.mean():8.2f} ({single.min():5.2f}..{single.max():6.2f})")
-            print(f"{scen:<9}" + "".join(f"{c:>28}" for c in cells), flush=True)
+                pick = rng.integers(0, len(a), size=(2000, len(a)))
+                boot = 100 * (a[pick].mean(axis=1) / b[pick].mean(axis=1) - 1.0)
+                lo, hi = np.percentile(boot, [2.5, 97.5])
+                diff = 100 * abs(a.mean() - b.mean()) / b.mean()
+                bound = max(abs(lo), abs(hi))
+                if bound > worst[n][0]:
+                    worst[n] = (bound, scen)
+                cells.append(f"{diff:6.2f} [{lo:+6.2f},{hi:+6.2f}] {np.max(100 * np.abs(a - b) / b):6.2f}")
+            print(f"{scen:<9}" + "".join(f"{c:>34}" for c in cells), flush=True)
+    print("largest |end| of the 95 % interval: " + ", ".join(f"{n} {worst[n][0]:.2f} % ({worst[n][1]})" for n in names))
 
 
 if __name__ == "__main__":
