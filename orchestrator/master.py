@@ -481,10 +481,17 @@ class Master:
     def _plan(self, record, inputs):
         """Buffers and wiring of every component, in step order, and where each recorded signal
         is found: (component, position in its read buffer)."""
+        # A source's read buffer holds, per consumer in step order, the outputs that consumer takes
+        # in its connections' order (an output two consumers take is read twice): every
+        # consumer's inputs are then one run of the buffer, set straight from it when they are
+        # plain identities (see _Component.wire).
         conn_out = {n: [] for n in self.order}
-        for c in self.connections:
-            if c.source_var not in conn_out[c.source]:
-                conn_out[c.source].append(c.source_var)
+        position = {}
+        for target in self.order:
+            for j, c in enumerate(self.connections):
+                if c.target == target:
+                    position[j] = len(conn_out[c.source])
+                    conn_out[c.source].append(c.source_var)
         outs = {n: list(v) for n, v in conn_out.items()}
         recorded = {n: False for n in self.order}
         for comp, var in record:
@@ -497,10 +504,10 @@ class Master:
         plan = [_Component(n, self.slaves[n], conn_out[n], outs[n], recorded[n]) for n in self.order]
         by_name = {e.name: e for e in plan}
         for e in plan:
-            wired = [c for c in self.connections if c.target == e.name]
+            wired = [(j, c) for j, c in enumerate(self.connections) if c.target == e.name]
             external = [(var, f) for (comp, var), f in inputs.items() if comp == e.name]
-            e.wire([(c.target_var, by_name[c.source].out_view, outs[c.source].index(c.source_var), c.factor, c.offset)
-                    for c in wired], external)
+            e.wire([(c.target_var, by_name[c.source].out_view, position[j], c.factor, c.offset)
+                    for j, c in wired], external)
         columns = [(comp, outs[comp].index(var)) for comp, var in record]
         return plan, columns
 
