@@ -20,8 +20,8 @@ stick-slip transitions), and no co-simulation short of a bit-identical replay of
 run can match its single-run RMS to 1 %.
 
 ``--seeds N`` compares instead, per scenario and signal, the mean RMS over seeds 0..N-1 of the
-co-simulation with that of the monolithic run, with a bootstrap 95 % interval (runs resampled)
-of that relative difference, and the range of the single-run differences: the ensemble the
+co-simulation with that of the monolithic run (signed relative difference), with a bootstrap 95 %
+interval (runs resampled) of that difference, and the range of the single-run differences: the ensemble the
 training sets are drawn from, and the comparison that stays meaningful for sensitive runs.
 """
 
@@ -143,7 +143,7 @@ def main():
 
 def over_seeds(args, names) -> None:
     print(f"co-simulation ({args.method}, {args.step * 1e3:g} ms step) vs monolithic, {args.duration:g} s runs, "
-          f"seeds 0..{args.seeds - 1}: |mean RMS co-sim - mean RMS monolithic| / mean RMS monolithic [%], "
+          f"seeds 0..{args.seeds - 1}: mean RMS co-sim / mean RMS monolithic - 1 [%], "
           "its bootstrap 95 % interval (signed, runs resampled) and the largest single-run difference [%]")
     print(f"{'scenario':<9}" + "".join(f"{n:>34}" for n in names))
     rng = np.random.default_rng(0)
@@ -158,11 +158,11 @@ def over_seeds(args, names) -> None:
                 pick = rng.integers(0, len(a), size=(2000, len(a)))
                 boot = 100 * (a[pick].mean(axis=1) / b[pick].mean(axis=1) - 1.0)
                 lo, hi = np.percentile(boot, [2.5, 97.5])
-                diff = 100 * abs(a.mean() - b.mean()) / b.mean()
+                diff = 100 * (a.mean() / b.mean() - 1.0)
                 bound = max(abs(lo), abs(hi))
                 if bound > worst[n][0]:
                     worst[n] = (bound, scen)
-                cells.append(f"{diff:6.2f} [{lo:+6.2f},{hi:+6.2f}] {np.max(100 * np.abs(a - b) / b):6.2f}")
+                cells.append(f"{diff:+6.2f} [{lo:+6.2f},{hi:+6.2f}] {np.max(100 * np.abs(a - b) / b):6.2f}")
             print(f"{scen:<9}" + "".join(f"{c:>34}" for c in cells), flush=True)
     print("largest |end| of the 95 % interval: " + ", ".join(f"{n} {worst[n][0]:.2f} % ({worst[n][1]})" for n in names))
 
