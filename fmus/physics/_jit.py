@@ -18,12 +18,17 @@ except ImportError:  # pragma: no cover
 
 
 def njit(*args, **kwargs):
-    """``numba.njit`` with on-disk caching and NaN-preserving fast math, or an identity decorator."""
+    """``numba.njit`` with on-disk caching and strict IEEE arithmetic, or an identity decorator.
+
+    No fast math: with 'reassoc' and 'contract' LLVM's choices (fused multiply-adds, reordered
+    sums) depend on what got inlined where, and a kernel compiled in the process gave other bits
+    than the same kernel loaded from the cache - the same seed then gave another run (the whirl
+    and bounce scenarios amplify the last bit into per-cent RMS differences). Measured: strict
+    arithmetic costs about 7 % of the co-simulation's speed, and cold and warm runs are bit-identical.
+    """
     if HAVE_NUMBA:
         kwargs.setdefault("cache", True)
         kwargs.setdefault("error_model", "numpy")
-        # fast math without 'nnan'/'ninf': the divergence checks must still see NaN and inf
-        kwargs.setdefault("fastmath", {"nsz", "arcp", "contract", "afn", "reassoc"})
         return numba.njit(*args, **kwargs)
     if args and callable(args[0]):
         return args[0]

@@ -235,3 +235,33 @@ def test_a_coupling_without_its_expansion_holds_the_torque(system, tmp_path):
     print(f"platform.a RMS: monolithic {mono:.6g}, held {out['held']:.6g}, expanded {out['expanded']:.6g}")
     assert abs(out["held"] - mono) > 0.1 * mono
     assert abs(out["expanded"] - mono) < 0.01 * mono
+
+
+_REPLAY = """
+import hashlib, sys
+from orchestrator.scenarios import get_scenario
+from orchestrator.system import builtin_master
+keys = [("motor", "i"), ("drillstring", "platform.a"), ("drillstring", "top.w"), ("drillstring", "top.a_lat")]
+with builtin_master() as m:
+    r = m.run(3.0, values=get_scenario("WH-H").sample(0), record=keys)
+print(hashlib.sha256(b"".join(r[k].tobytes() for k in keys)).hexdigest())
+"""
+
+
+def test_a_seeded_run_is_bit_identical_whether_its_kernels_were_compiled_or_loaded_from_the_cache(tmp_path):
+    # WH-H turns a last-bit difference into per-cent RMS differences within 3 s; with numba's fast
+    # math ('reassoc', 'contract') the first process after a cold cache, which compiles the FMUs'
+    # kernels, gave other bits than every later one, which loads them (measured, before the fix).
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, DRILLTWIN_CACHE=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[2]), os.environ.get("PYTHONPATH", "")]))
+    runs = [subprocess.run([sys.executable, "-c", _REPLAY], env=env, capture_output=True, text=True, timeout=600)
+            for _ in range(2)]
+    for r in runs:
+        assert r.returncode == 0, r.stderr[-2000:]
+    cold, warm = (r.stdout.split()[-1] for r in runs)
+    assert cold == warm
