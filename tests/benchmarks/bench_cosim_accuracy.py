@@ -21,7 +21,8 @@ run can match its single-run RMS to 1 %.
 
 ``--seeds N`` compares instead, per scenario and signal, the mean RMS over seeds 0..N-1 of the
 co-simulation with that of the monolithic run (signed relative difference), with a bootstrap 95 %
-interval (runs resampled) of that difference, and the range of the single-run differences: the ensemble the
+interval (runs resampled) of that difference (with ``--half-step``, a second row does the same for
+the monolithic run at half its internal step: the reference's own ensemble spread), and the range of the single-run differences: the ensemble the
 training sets are drawn from, and the comparison that stays meaningful for sensitive runs.
 """
 
@@ -83,11 +84,13 @@ def compare(master, values: dict, duration: float, step: float, skip: float, hal
         extra.append([run_monolithic(dict(values, drillstring=ds), duration, step, record=SURFACE)])
     if sensitivity:
         extra.append([run_monolithic(v, duration, step, record=SURFACE) for v in perturbed(values)])
-    out = {}
+    out = {"half-step RMS": {}}
     for sig in MEASUREMENTS:
         a, b = rms(cosim[sig.source][k:]), rms(mono[sig.source][k:])
         out[sig.name] = (a, b, abs(a - b) / b) + tuple(
             max(abs(rms(r[sig.source][k:]) - b) / b for r in runs) for runs in extra)
+        if half_step:
+            out["half-step RMS"][sig.name] = rms(extra[0][0][sig.source][k:])
     return out
 
 
@@ -150,20 +153,26 @@ def over_seeds(args, names) -> None:
     worst = {n: (0.0, "") for n in names}
     with builtin_master(SolverSettings(step_size=args.step, method=args.method)) as master:
         for scen in scenarios(args):
-            runs = [compare(master, get_scenario(scen).sample(seed), args.duration, args.step, args.skip)
-                    for seed in range(args.seeds)]
-            cells = []
-            for n in names:
-                a, b = np.array([r[n][0] for r in runs]), np.array([r[n][1] for r in runs])
-                pick = rng.integers(0, len(a), size=(2000, len(a)))
-                boot = 100 * (a[pick].mean(axis=1) / b[pick].mean(axis=1) - 1.0)
-                lo, hi = np.percentile(boot, [2.5, 97.5])
-                diff = 100 * (a.mean() / b.mean() - 1.0)
-                bound = max(abs(lo), abs(hi))
-                if bound > worst[n][0]:
-                    worst[n] = (bound, scen)
-                cells.append(f"{diff:+6.2f} [{lo:+6.2f},{hi:+6.2f}] {np.max(100 * np.abs(a - b) / b):6.2f}")
-            print(f"{scen:<9}" + "".join(f"{c:>34}" for c in cells), flush=True)
+            runs = [compare(master, get_scenario(scen).sample(seed), args.duration, args.step, args.skip,
+                            args.half_step) for seed in range(args.seeds)]
+            pick = rng.integers(0, len(runs), size=(2000, len(runs)))
+            rows = [("co-sim", 0)] + ([("mono dt/2", 1)] if args.half_step else [])
+            for label, col in rows:
+                cells = []
+                for n in names:
+                    b = np.array([r[n][1] for r in runs])
+                    if col == 0:
+                        a = np.array([r[n][0] for r in runs])
+                    else:
+                        a = np.array([r["half-step RMS"][n] for r in runs])
+                    boot = 100 * (a[pick].mean(axis=1) / b[pick].mean(axis=1) - 1.0)
+                    lo, hi = np.percentile(boot, [2.5, 97.5])
+                    diff = 100 * (a.mean() / b.mean() - 1.0)
+                    bound = max(abs(lo), abs(hi))
+                    if col == 0 and bound > worst[n][0]:
+                        worst[n] = (bound, scen)
+                    cells.append(f"{diff:+6.2f} [{lo:+6.2f},{hi:+6.2f}] {np.max(100 * np.abs(a - b) / b):6.2f}")
+                print(f"{scen if col == 0 else '  ' + label:<9}" + "".join(f"{c:>34}" for c in cells), flush=True)
     print("largest |end| of the 95 % interval: " + ", ".join(f"{n} {worst[n][0]:.2f} % ({worst[n][1]})" for n in names))
 
 
