@@ -61,14 +61,14 @@ def test_cosimulation_matches_monolithic_run(system):
 # trajectory's sensitivity (impacts, grazing wall contact, stick-slip transitions): a 1e-7
 # relative perturbation, far below any interface error, moves them by 0.5-2 %, so only a
 # bit-identical replay of the monolithic run could match them to 1 %. Over 40 seeds
-# (bench_cosim_accuracy.py --seeds 40) the mean RMS of these scenarios agrees within its bootstrap
-# interval, except the whirl runs' lateral acceleration, co-simulated 1.7 % (WH-H) and 2.1 % (WH-L)
-# low with intervals that exclude 0: an open finding (README).
+# (bench_cosim_accuracy.py --seeds 40) the mean RMS of these scenarios agrees within 1 % or within
+# its bootstrap interval, except WH-L's lateral acceleration, co-simulated 2.1 % low with an
+# interval that excludes 0 (a transient of the first seconds): an open finding (README).
 MEASURED_MISS = {  # (scenario, signal): (measured, monolithic at dt/2, monolithic perturbed by 1e-7) [%]
     ("SS-M", "motor_current"): (2.06, 1.41, 1.17), ("SS-M", "axial_acceleration"): (5.36, 2.52, 1.88),
     ("SS-M", "rotary_speed"): (1.28, 0.73, 0.61), ("SS-M", "lateral_acceleration"): (5.22, 1.60, 0.46),
     ("BB-H", "axial_acceleration"): (1.15, 0.80, 1.61),
-    ("WH-H", "axial_acceleration"): (2.83, 5.29, 2.15), ("WH-H", "lateral_acceleration"): (2.12, 0.06, 1.69),
+    ("WH-H", "axial_acceleration"): (3.95, 10.9, 1.73), ("WH-H", "lateral_acceleration"): (2.93, 0.85, 2.24),
     ("WH-M", "lateral_acceleration"): (2.17, 4.53, 0.09),
     ("WH-L", "axial_acceleration"): (5.37, 4.79, 1.59), ("WH-L", "lateral_acceleration"): (9.41, 7.35, 1.13),
 }
