@@ -14,10 +14,11 @@ from gives its expansion about the communication point (stiffness ``k_c``, dampi
 twist rate, i.e. the far end's speed ``w_load``), followed with the motor's own motion and the far
 end extrapolated at constant speed (:func:`motor_advance_coupled`):
 
-    tau(s) = tau0 - k_c ((phi(s) - phi0) - w_load s) - c_c (w(s) - w0)
+    tau(s) = tau0 - k_c ((phi(s) - phi0) - (w_load s + a_load s^2 / 2)) - c_c (w(s) - w0 - a_load s)
 
-which is what the drillstring does on its side of the coupling: the torque no longer lags the
-motor's response by a step (first order in the step) but follows it (second order).
+with the far end's acceleration ``a_load`` from its speeds at this and the last communication
+point. This is what the drillstring does on its side of the coupling: the torque no longer lags
+the motor's response by a step (first order in the step) but follows it.
 """
 
 from __future__ import annotations
@@ -38,8 +39,10 @@ PARAMETERS = (
     Param("max_step", 5e-5, "s", "internal integration step", low=0.0, high=1e-2, low_open=True),
 )
 
-# State layout: i [A], w [rad/s], phi [rad]
+# State layout: i [A], w [rad/s], phi [rad]; then what the step keeps of the load's far end: its
+# speed at the last communication point and 1 once there was one (for its acceleration)
 N_STATES = 3
+X_LOAD_W_LAST, X_LOAD_SEEN, N_X = 3, 4, 5
 
 
 @njit
@@ -72,11 +75,12 @@ def motor_advance(x, v, tau, h, n_sub, R, L, k, J, b, ratio, eta):
 
 
 @njit
-def motor_advance_coupled(x, v, tau0, k_c, c_c, w_load, h, n_sub, R, L, k, J, b, ratio, eta):
+def motor_advance_coupled(x, v, tau0, k_c, c_c, w_load, a_load, h, n_sub, R, L, k, J, b, ratio, eta):
     """Advance ``x`` = [i, w, phi] in place by ``n_sub`` RK4 steps of ``h`` [s] with the flange
     torque following the load's expansion about the start of the advance: ``tau0`` [N.m] there,
     stiffness ``k_c`` [N.m/rad] and damping ``c_c`` [N.m.s/rad] against the flange's motion relative
-    to the far end, which turns at ``w_load`` [rad/s] (see the module docstring)."""
+    to the far end, which turns at ``w_load`` [rad/s] and accelerates at ``a_load`` [rad/s2]
+    (see the module docstring)."""
     i = x[0]
     w = x[1]
     phi = x[2]
@@ -84,23 +88,25 @@ def motor_advance_coupled(x, v, tau0, k_c, c_c, w_load, h, n_sub, R, L, k, J, b,
     phi0 = phi
     s = 0.0
     for _ in range(n_sub):
-        t1 = tau0 - k_c * (phi - phi0 - w_load * s) - c_c * (w - w0)
+        t1 = tau0 - k_c * (phi - phi0 - (w_load + 0.5 * a_load * s) * s) - c_c * (w - w0 - a_load * s)
         k1i, k1w = motor_derivatives(i, w, v, t1, R, L, k, J, b, ratio, eta)
         k1p = w
         i2 = i + 0.5 * h * k1i
         w2 = w + 0.5 * h * k1w
         p2 = phi + 0.5 * h * k1p
-        t2 = tau0 - k_c * (p2 - phi0 - w_load * (s + 0.5 * h)) - c_c * (w2 - w0)
+        sm = s + 0.5 * h
+        t2 = tau0 - k_c * (p2 - phi0 - (w_load + 0.5 * a_load * sm) * sm) - c_c * (w2 - w0 - a_load * sm)
         k2i, k2w = motor_derivatives(i2, w2, v, t2, R, L, k, J, b, ratio, eta)
         i3 = i + 0.5 * h * k2i
         w3 = w + 0.5 * h * k2w
         p3 = phi + 0.5 * h * w2
-        t3 = tau0 - k_c * (p3 - phi0 - w_load * (s + 0.5 * h)) - c_c * (w3 - w0)
+        t3 = tau0 - k_c * (p3 - phi0 - (w_load + 0.5 * a_load * sm) * sm) - c_c * (w3 - w0 - a_load * sm)
         k3i, k3w = motor_derivatives(i3, w3, v, t3, R, L, k, J, b, ratio, eta)
         i4 = i + h * k3i
         w4 = w + h * k3w
         p4 = phi + h * w3
-        t4 = tau0 - k_c * (p4 - phi0 - w_load * (s + h)) - c_c * (w4 - w0)
+        se = s + h
+        t4 = tau0 - k_c * (p4 - phi0 - (w_load + 0.5 * a_load * se) * se) - c_c * (w4 - w0 - a_load * se)
         k4i, k4w = motor_derivatives(i4, w4, v, t4, R, L, k, J, b, ratio, eta)
         phi += h / 6.0 * (k1p + 2.0 * w2 + 2.0 * w3 + w4)
         i += h / 6.0 * (k1i + 2.0 * k2i + 2.0 * k3i + k4i)
@@ -116,13 +122,18 @@ def motor_step(x, u, out, h, n_sub, c):
     """One communication step of the motor FMU in one call: advance ``x`` with the inputs
     ``u`` = [v, tau, k_c, c_c, twist_rate] (``c``: R, L, k, J, b, ratio, eta), the torque held when
     the load's stiffness and damping are both 0 and followed through the step otherwise
-    (:func:`motor_advance_coupled`, the far end's speed being w - twist_rate), then write the
-    outputs [w, phi, i] into ``out`` if all are finite. Returns False, ``out`` untouched, if one
-    is not."""
+    (:func:`motor_advance_coupled`, the far end's speed being w - twist_rate and its acceleration
+    the change of that speed since the last step, kept in ``x[X_LOAD_W_LAST:]``; ``x`` has
+    :data:`N_X` entries), then write the outputs [w, phi, i] into ``out`` if all are finite.
+    Returns False, ``out`` untouched, if one is not."""
     if u[2] == 0.0 and u[3] == 0.0:
         motor_advance(x, u[0], u[1], h, n_sub, c[0], c[1], c[2], c[3], c[4], c[5], c[6])
     else:
-        motor_advance_coupled(x, u[0], u[1], u[2], u[3], x[1] - u[4], h, n_sub,
+        w_load = x[1] - u[4]
+        a_load = (w_load - x[X_LOAD_W_LAST]) / (h * n_sub) if x[X_LOAD_SEEN] > 0.0 else 0.0
+        x[X_LOAD_W_LAST] = w_load
+        x[X_LOAD_SEEN] = 1.0
+        motor_advance_coupled(x, u[0], u[1], u[2], u[3], w_load, a_load, h, n_sub,
                               c[0], c[1], c[2], c[3], c[4], c[5], c[6])
     if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])):
         return False

@@ -16,8 +16,9 @@ Conventions (Modelica flanges, integral causality at every boundary):
   efforts about the communication point (stiffness and damping of the torque, slope and curvature
   of the shortening, and the twist, twist rate and motor-side flange motion they were taken at);
   the drillstring evaluates the expanded law with its own top angle and speed at every internal
-  step, the motor side extrapolated at constant speed, and the motor likewise with its own flange
-  motion, the string top extrapolated at constant speed. These connections are optional: without
+  step, the motor side extrapolated with its speed and its acceleration over the last step, and
+  the motor likewise with its own flange motion, the string top extrapolated the same way. These
+  connections are optional: without
   them the slope inputs keep their start value 0 and the torque is held over the step (the
   contracts mark them ``optional``, so a vendor coupling need not provide them and a vendor motor
   need not take them);
@@ -89,7 +90,8 @@ MOTOR = Component(
         Port("flange.damping", INPUT, "N.m.s/rad", "damping of the load at the flange, -d flange.tau / d flange.w, "
              "at the communication point", optional=True),
         Port("flange.twist_rate", INPUT, "rad/s", "flange speed minus the speed of the load's far end at the "
-             "communication point (the far end is extrapolated at that speed through the step)", optional=True),
+             "communication point (the far end is extrapolated with that speed and its change since the "
+             "last communication point through the step)", optional=True),
         Port("flange.w", OUTPUT, "rad/s", "output flange angular speed"),
         Port("flange.phi", OUTPUT, "rad", "output flange angle"),
         Port("i", OUTPUT, "A", "armature current"),
@@ -182,7 +184,7 @@ def _drillstring_ports() -> tuple[Port, ...]:
         Port("top.twist", INPUT, "rad", "coupling twist at the communication point (motor-side angle - top angle)"),
         Port("top.twist_rate", INPUT, "rad/s", "coupling twist rate at the communication point"),
         Port("top.drive_phi", INPUT, "rad", "motor-side flange angle at the communication point, extrapolated "
-             "at top.drive_w through the step"),
+             "with top.drive_w and its change since the last communication point through the step"),
         Port("top.drive_w", INPUT, "rad/s", "motor-side flange speed at the communication point"),
     ]
     ports += [Port(name, OUTPUT, *_DRILLSTRING_OUTPUTS[name]) for name in drillstring.OUT_NAMES]

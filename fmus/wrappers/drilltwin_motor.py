@@ -16,7 +16,7 @@ class DrilltwinMotor(PhysicsSlave):
 
     def make_model(self, params):
         self.p = params
-        self.x = np.zeros(motor.N_STATES)  # i, w, phi: at rest
+        self.x = np.zeros(motor.N_X)  # i, w, phi: at rest; no load speed seen yet
         self._constants = np.array([params[k] for k in ("R", "L", "k", "J", "b", "ratio", "eta")])
         self._substeps = {}  # communication step -> (RK4 steps, their length)
         return self.x

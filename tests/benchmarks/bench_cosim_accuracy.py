@@ -70,7 +70,7 @@ def perturbed(values: dict, eps: float = PERTURBATION) -> list:
 
 
 def compare(master, values: dict, duration: float, step: float, skip: float, half_step: bool = False,
-            sensitivity: bool = False) -> dict:
+            sensitivity: bool = False, eps: float = PERTURBATION) -> dict:
     """{signal name: (RMS co-sim, RMS monolithic, relative difference[, relative difference of the
     monolithic run at half the internal step][, largest relative difference of the perturbed
     monolithic runs])} for one run."""
@@ -83,7 +83,7 @@ def compare(master, values: dict, duration: float, step: float, skip: float, hal
         ds["max_step"] = Drillstring(ds).dt_max / 2
         extra.append([run_monolithic(dict(values, drillstring=ds), duration, step, record=SURFACE)])
     if sensitivity:
-        extra.append([run_monolithic(v, duration, step, record=SURFACE) for v in perturbed(values)])
+        extra.append([run_monolithic(v, duration, step, record=SURFACE) for v in perturbed(values, eps)])
     out = {"half-step RMS": {}}
     for sig in MEASUREMENTS:
         a, b = rms(cosim[sig.source][k:]), rms(mono[sig.source][k:])
@@ -103,6 +103,8 @@ def main():
     ap.add_argument("--method", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
     ap.add_argument("--half-step", action="store_true",
                     help="also print the monolithic run against itself at half the internal step")
+    ap.add_argument("--perturbation", type=float, default=PERTURBATION,
+                    help="relative perturbation of --sensitivity (default %(default)g)")
     ap.add_argument("--sensitivity", action="store_true",
                     help="also print how far the monolithic run moves when its supply voltage or initial bow "
                          f"changes by {PERTURBATION:g} of itself")
@@ -119,14 +121,15 @@ def main():
         print("in brackets: monolithic vs monolithic at half the internal step [%] (the reference's own spread)")
     if args.sensitivity:
         print(f"in braces: monolithic vs monolithic with the supply voltage or the initial bow changed by "
-              f"{PERTURBATION:g} of itself [%] (the run's sensitivity)")
+              f"{args.perturbation:g} of itself [%] (the run's sensitivity)")
     width = 22 + 9 * args.half_step + 9 * args.sensitivity
     print(f"{'scenario':<9}" + "".join(f"{n:>{width}}" for n in names))
     worst = {n: (0.0, "") for n in names}
     with builtin_master(SolverSettings(step_size=args.step, method=args.method)) as master:
         for scen in scenarios(args):
             values = get_scenario(scen).sample(args.seed)
-            res = compare(master, values, args.duration, args.step, args.skip, args.half_step, args.sensitivity)
+            res = compare(master, values, args.duration, args.step, args.skip, args.half_step, args.sensitivity,
+                          args.perturbation)
 
             def cell(r):
                 text = f"{100 * r[2]:.3f}"

@@ -56,21 +56,22 @@ def test_cosimulation_matches_monolithic_run(system):
 # changed by 1e-7 of itself (1.2 uV in 12 V)
 # (python tests/benchmarks/bench_cosim_accuracy.py --half-step --sensitivity).
 # Holding the coupling's torque over the 1 ms step was the main error (18 misses, NORMAL axial
-# 22.7 %); both the drillstring and the motor now follow the coupling's expansion through the step
-# (README, "The FMUs and their ports"). What misses is runs whose RMS is decided by their
-# trajectory's sensitivity (impacts, grazing wall contact, stick-slip transitions): a 1e-7
-# relative perturbation, far below any interface error, moves them by 0.5-2 %, so only a
-# bit-identical replay of the monolithic run could match them to 1 %. Over 40 seeds
-# (bench_cosim_accuracy.py --seeds 40) the mean RMS of these scenarios agrees within 1 % or within
-# its bootstrap interval, except WH-L's lateral acceleration, co-simulated 2.1 % low with an
-# interval that excludes 0 (a transient of the first seconds): an open finding (README).
+# 22.7 %); both the drillstring and the motor now follow the coupling's expansion through the step,
+# each extrapolating the other side with its speed and its acceleration over the last step (README,
+# "The FMUs and their ports"); the 20 entries of the regular scenarios are within 0.16 %. What
+# misses is runs whose RMS is decided by their trajectory's sensitivity (impacts, grazing wall
+# contact, stick-slip transitions): a 1e-7 relative perturbation, far below any interface error,
+# moves seven of them by 0.46-1.7 %, and 1e-5 the other three (BB-H lateral, WH-M) by 0.45-10 %,
+# so only a bit-identical replay of the monolithic run could match them to 1 %. Over 40 seeds
+# (bench_cosim_accuracy.py --seeds 40) the mean RMS of every one of these scenarios agrees within
+# 1 % (largest: WH-H axial, -0.85 %).
 MEASURED_MISS = {  # (scenario, signal): (measured, monolithic at dt/2, monolithic perturbed by 1e-7) [%]
-    ("SS-M", "motor_current"): (2.06, 1.41, 1.17), ("SS-M", "axial_acceleration"): (5.36, 2.52, 1.88),
-    ("SS-M", "rotary_speed"): (1.28, 0.73, 0.61), ("SS-M", "lateral_acceleration"): (5.22, 1.60, 0.46),
-    ("BB-H", "axial_acceleration"): (1.15, 0.80, 1.61),
-    ("WH-H", "axial_acceleration"): (3.95, 10.9, 1.73), ("WH-H", "lateral_acceleration"): (2.93, 0.85, 2.24),
-    ("WH-M", "lateral_acceleration"): (2.17, 4.53, 0.09),
-    ("WH-L", "axial_acceleration"): (5.37, 4.79, 1.59), ("WH-L", "lateral_acceleration"): (9.41, 7.35, 1.13),
+    ("SS-M", "motor_current"): (1.68, 1.41, 1.17), ("SS-M", "rotary_speed"): (1.13, 0.73, 0.61),
+    ("SS-M", "lateral_acceleration"): (1.55, 1.60, 0.46),
+    ("BB-H", "axial_acceleration"): (2.56, 0.80, 1.61), ("BB-H", "lateral_acceleration"): (2.03, 2.27, 0.002),
+    ("WH-H", "axial_acceleration"): (11.2, 10.9, 1.73),
+    ("WH-M", "axial_acceleration"): (5.98, 5.02, 0.008), ("WH-M", "lateral_acceleration"): (2.21, 4.53, 0.09),
+    ("WH-L", "axial_acceleration"): (7.54, 4.79, 1.59), ("WH-L", "lateral_acceleration"): (4.98, 7.35, 1.13),
 }
 
 
