@@ -142,6 +142,21 @@ def coupling_transmitted_torque(theta, theta_dot, c_t, k_stop):
 
 
 @njit
+def partner_acceleration(memory, k, w, h):
+    """Acceleration [rad/s2] of a coupling partner whose speed at this communication point is ``w``
+    [rad/s], over the step ``h`` [s] since the last one: ``memory[k]`` holds the speed there and
+    ``memory[k + 1]`` is 1 once there was one (0 at the first point). Updates the memory, unless
+    ``h`` is 0 (no step: returns 0). Both sides of the coupling's expansion extrapolate the other
+    with it through the next step."""
+    if not h > 0.0:
+        return 0.0
+    a = (w - memory[k]) / h if memory[k + 1] > 0.0 else 0.0
+    memory[k] = w
+    memory[k + 1] = 1.0
+    return a
+
+
+@njit
 def coupling_outputs(inputs, c_t, k_stop, out):
     """The coupling FMU's outputs in one call (an FMU step costs one dispatch, not twelve).
 

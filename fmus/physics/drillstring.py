@@ -43,7 +43,7 @@ import numpy as np
 
 from . import modal  # no lazy imports in this package: an FMU's extracted copy may be deleted
 from ._jit import njit
-from .coupling import coupling_shortening, coupling_shortening_rate, coupling_transmitted_torque
+from .coupling import coupling_shortening, coupling_shortening_rate, coupling_transmitted_torque, partner_acceleration
 from .friction import implicit_friction
 from .params import Param, validate
 
@@ -132,8 +132,8 @@ N_OUT = N_OUT_SCALAR + 3 * MAX_SEGMENTS
 # --- state layout: bodies then extras -----------------------------------------------------------
 # extras: platform z, platform v, top spin angle, bit spin angle, cam lobe index, then the coupling
 # expansion's drive speed at the last communication point and 1 once there was one (for the drive's
-# acceleration), and that acceleration over the current step
-X_ZP, X_VP, X_PHI_TOP, X_PHI_BIT, X_LOBE, X_DRIVE_W_LAST, X_DRIVE_SEEN, X_DRIVE_A, N_EXTRA = range(9)
+# acceleration, coupling.partner_acceleration)
+X_ZP, X_VP, X_PHI_TOP, X_PHI_BIT, X_LOBE, X_DRIVE_W_LAST, X_DRIVE_SEEN, N_EXTRA = range(8)
 
 # Input vector (coupling mode, the drillstring's input ports in order): torque on the string top,
 # the coupling's axial shortening and its rate (the modulated flow source, followed through a step
@@ -664,12 +664,12 @@ def _accelerations(F, M, W, mass, Jt, Jz, A, AL, half):
 
 
 @njit(inline="always")
-def _linear_coupling(u, uu, ext, W, n, dt):
+def _linear_coupling(u, uu, ext, W, n, dt, a):
     """Coupling inputs ``uu`` at time s = n dt [s] into the communication step from the coupling's
     expansion ``u`` about the step's start, with the string top's own angle and (predicted) speed.
 
-    The motor side is extrapolated with its speed and the acceleration between the last two
-    communication points (``ext[X_DRIVE_A]``, 0 at the first), phi_a = drive_phi + drive_w s +
+    The motor side is extrapolated with its speed and the acceleration ``a`` between the last two
+    communication points (0 at the first), phi_a = drive_phi + drive_w s +
     a s^2 / 2, the twist is theta = phi_a - phi_top and d = theta - theta0. The torque is linear,
     tau = tau0 + k d + c (theta_dot - theta_dot0); the shortening is expanded to second order,
     c0 + c' d + c'' d^2 / 2, written as its rate's ramp plus the slope times the twist's deviation
@@ -679,7 +679,6 @@ def _linear_coupling(u, uu, ext, W, n, dt):
     fast torsional vibration into the axial damper, so its slope has to follow the twist.
     """
     s = n * dt
-    a = ext[X_DRIVE_A]
     dtheta = u[U_DRIVE_PHI] + (u[U_DRIVE_W] + 0.5 * a * s) * s - ext[X_PHI_TOP] - u[U_TWIST]
     drate = u[U_DRIVE_W] + a * s - W[0, 2] - u[U_TWIST_RATE]
     uu[U_TAU] = u[U_TAU] + u[U_STIFFNESS] * dtheta + u[U_DAMPING] * drate
@@ -721,17 +720,12 @@ def advance(P, V, Q, W, ext, FR, mass, Jt, Jz, rA, rB, Ki, Ci, Kg, Cg, cp, prm, 
     cpl = prm[P_CP]
     zp0 = prm[P_ZP0]
     g = prm[P_G]
+    drive_a = 0.0
     if monolithic:
         _mono_inputs(P, V, Q, W, ext, rA, mono, mono_prm, uu)
     else:
-        # the drive's acceleration from its speeds at this and the last communication point
-        h_step = n_sub * dt
-        if ext[X_DRIVE_SEEN] > 0.0 and h_step > 0.0:
-            ext[X_DRIVE_A] = (u[U_DRIVE_W] - ext[X_DRIVE_W_LAST]) / h_step
-        if h_step > 0.0:
-            ext[X_DRIVE_W_LAST] = u[U_DRIVE_W]
-            ext[X_DRIVE_SEEN] = 1.0
-        _linear_coupling(u, uu, ext, W, 0, dt)
+        drive_a = partner_acceleration(ext, X_DRIVE_W_LAST, u[U_DRIVE_W], n_sub * dt)
+        _linear_coupling(u, uu, ext, W, 0, dt, drive_a)
     _forces(P, V, Q, W, ext, R, F, M, mass, Jt, Jz, rA, rB, Ki, Ci, Kg, Cg, cp, prm, uu,
             ext[X_LOBE], ext[X_PHI_BIT], loads, contact, en, dt, ground)
     _accelerations(F, M, W, mass, Jt, Jz, A, AL, 0.0)
@@ -775,7 +769,7 @@ def advance(P, V, Q, W, ext, FR, mass, Jt, Jz, rA, rB, Ki, Ci, Kg, Cg, cp, prm, 
             _mono_step(mono, mono_prm, uu, dt)
             _mono_inputs(P, V, Q, W, ext, rA, mono, mono_prm, uu)
         else:
-            _linear_coupling(u, uu, ext, W, step + 1, dt)
+            _linear_coupling(u, uu, ext, W, step + 1, dt, drive_a)
         _forces(P, V, Q, W, ext, R, F, M, mass, Jt, Jz, rA, rB, Ki, Ci, Kg, Cg, cp, prm, uu,
                 ext[X_LOBE], ext[X_PHI_BIT], loads, contact, en, dt, ground)
         # undo the predictor, then the closing half kick with the new accelerations

@@ -12,7 +12,7 @@ The sign of ``v`` sets the direction of rotation (positive: clockwise seen from 
 Through a communication step the flange torque is either held, or, when the compliance it comes
 from gives its expansion about the communication point (stiffness ``k_c``, damping ``c_c`` and the
 twist rate, i.e. the far end's speed ``w_load``), followed with the motor's own motion and the far
-end extrapolated at constant speed (:func:`motor_advance_coupled`):
+end extrapolated with its speed and acceleration (:func:`motor_advance_coupled`):
 
     tau(s) = tau0 - k_c ((phi(s) - phi0) - (w_load s + a_load s^2 / 2)) - c_c (w(s) - w0 - a_load s)
 
@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import math
 
-from .params import Param
 from ._jit import njit
+from .coupling import partner_acceleration
+from .params import Param
 
 PARAMETERS = (
     Param("R", 2.5, "Ohm", "armature resistance", low=0.0, low_open=True),
@@ -74,6 +75,12 @@ def motor_advance(x, v, tau, h, n_sub, R, L, k, J, b, ratio, eta):
     x[2] = phi
 
 
+@njit(inline="always")
+def _load_torque(tau0, k_c, c_c, w_load, a_load, s, phi, phi0, w, w0):
+    """The load's expansion at time ``s`` into the step (see the module docstring)."""
+    return tau0 - k_c * (phi - phi0 - (w_load + 0.5 * a_load * s) * s) - c_c * (w - w0 - a_load * s)
+
+
 @njit
 def motor_advance_coupled(x, v, tau0, k_c, c_c, w_load, a_load, h, n_sub, R, L, k, J, b, ratio, eta):
     """Advance ``x`` = [i, w, phi] in place by ``n_sub`` RK4 steps of ``h`` [s] with the flange
@@ -88,25 +95,24 @@ def motor_advance_coupled(x, v, tau0, k_c, c_c, w_load, a_load, h, n_sub, R, L, 
     phi0 = phi
     s = 0.0
     for _ in range(n_sub):
-        t1 = tau0 - k_c * (phi - phi0 - (w_load + 0.5 * a_load * s) * s) - c_c * (w - w0 - a_load * s)
+        t1 = _load_torque(tau0, k_c, c_c, w_load, a_load, s, phi, phi0, w, w0)
         k1i, k1w = motor_derivatives(i, w, v, t1, R, L, k, J, b, ratio, eta)
         k1p = w
         i2 = i + 0.5 * h * k1i
         w2 = w + 0.5 * h * k1w
         p2 = phi + 0.5 * h * k1p
         sm = s + 0.5 * h
-        t2 = tau0 - k_c * (p2 - phi0 - (w_load + 0.5 * a_load * sm) * sm) - c_c * (w2 - w0 - a_load * sm)
+        t2 = _load_torque(tau0, k_c, c_c, w_load, a_load, sm, p2, phi0, w2, w0)
         k2i, k2w = motor_derivatives(i2, w2, v, t2, R, L, k, J, b, ratio, eta)
         i3 = i + 0.5 * h * k2i
         w3 = w + 0.5 * h * k2w
         p3 = phi + 0.5 * h * w2
-        t3 = tau0 - k_c * (p3 - phi0 - (w_load + 0.5 * a_load * sm) * sm) - c_c * (w3 - w0 - a_load * sm)
+        t3 = _load_torque(tau0, k_c, c_c, w_load, a_load, sm, p3, phi0, w3, w0)
         k3i, k3w = motor_derivatives(i3, w3, v, t3, R, L, k, J, b, ratio, eta)
         i4 = i + h * k3i
         w4 = w + h * k3w
         p4 = phi + h * w3
-        se = s + h
-        t4 = tau0 - k_c * (p4 - phi0 - (w_load + 0.5 * a_load * se) * se) - c_c * (w4 - w0 - a_load * se)
+        t4 = _load_torque(tau0, k_c, c_c, w_load, a_load, s + h, p4, phi0, w4, w0)
         k4i, k4w = motor_derivatives(i4, w4, v, t4, R, L, k, J, b, ratio, eta)
         phi += h / 6.0 * (k1p + 2.0 * w2 + 2.0 * w3 + w4)
         i += h / 6.0 * (k1i + 2.0 * k2i + 2.0 * k3i + k4i)
@@ -130,9 +136,7 @@ def motor_step(x, u, out, h, n_sub, c):
         motor_advance(x, u[0], u[1], h, n_sub, c[0], c[1], c[2], c[3], c[4], c[5], c[6])
     else:
         w_load = x[1] - u[4]
-        a_load = (w_load - x[X_LOAD_W_LAST]) / (h * n_sub) if x[X_LOAD_SEEN] > 0.0 else 0.0
-        x[X_LOAD_W_LAST] = w_load
-        x[X_LOAD_SEEN] = 1.0
+        a_load = partner_acceleration(x, X_LOAD_W_LAST, w_load, h * n_sub)
         motor_advance_coupled(x, u[0], u[1], u[2], u[3], w_load, a_load, h, n_sub,
                               c[0], c[1], c[2], c[3], c[4], c[5], c[6])
     if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])):

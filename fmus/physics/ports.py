@@ -18,10 +18,9 @@ Conventions (Modelica flanges, integral causality at every boundary):
   the drillstring evaluates the expanded law with its own top angle and speed at every internal
   step, the motor side extrapolated with its speed and its acceleration over the last step, and
   the motor likewise with its own flange motion, the string top extrapolated the same way. These
-  connections are optional: without
-  them the slope inputs keep their start value 0 and the torque is held over the step (the
-  contracts mark them ``optional``, so a vendor coupling need not provide them and a vendor motor
-  need not take them);
+  connections are optional: without them the slope inputs keep their start value 0 and the
+  torque is held over the step (the contracts mark them ``optional``, so a vendor coupling need
+  not provide them and a vendor motor need not take them);
 * axial positions are depths (positive downward) from the static operating point.
 """
 
