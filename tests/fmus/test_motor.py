@@ -62,10 +62,12 @@ def test_one_call_step_is_the_rk4_advance_with_the_outputs_in_port_order_and_ref
     assert np.array_equal(out, before)  # the last finite outputs stay
 
 
-def _spring_load_system(p, v, k_c, c_c, w_far, t_end, h_comm, expand, a_far=0.0):
+def _spring_load_system(p, v, k_c, c_c, w_far, t_end, h_comm, mode, a_far=0.0):
     """The motor driving a linear torsional spring-damper whose far end turns at ``w_far`` +
     ``a_far`` t, co-simulated: the spring's torque evaluated at each communication point of
-    ``h_comm`` and either held through the step or followed with the load's expansion."""
+    ``h_comm`` and, by ``mode``, held through the step ("held"), followed with the load's
+    expansion as the motor FMU does ("followed"), or followed with the far end extrapolated at its
+    speed only ("constant speed")."""
     c = np.array([p[k] for k in ("R", "L", "k", "J", "b", "ratio", "eta")])
     x = np.zeros(motor.N_X)
     n_sub = max(1, int(round(h_comm / 5e-5)))
@@ -73,11 +75,34 @@ def _spring_load_system(p, v, k_c, c_c, w_far, t_end, h_comm, expand, a_far=0.0)
     for _ in range(int(round(t_end / h_comm))):
         twist, rate = x[2] - phi_far, x[1] - (w_far + a_far * t)
         tau = -(k_c * twist + c_c * rate)  # the spring's torque acting on the motor
-        u = np.array([v, tau, k_c, c_c, rate]) if expand else np.array([v, tau, 0.0, 0.0, 0.0])
-        assert motor.motor_step(x, u, np.zeros(3), h_comm / n_sub, n_sub, c)
+        if mode == "constant speed":
+            motor.motor_advance_coupled(x, v, tau, k_c, c_c, x[1] - rate, 0.0, h_comm / n_sub, n_sub, *c)
+        else:
+            u = np.array([v, tau, k_c, c_c, rate]) if mode == "followed" else np.array([v, tau, 0.0, 0.0, 0.0])
+            assert motor.motor_step(x, u, np.zeros(3), h_comm / n_sub, n_sub, c)
         phi_far += (w_far + a_far * (t + 0.5 * h_comm)) * h_comm
         t += h_comm
     return x[:3]
+
+
+def _spring_load_reference(p, k_c, c_c, w_far, a_far, t_end):
+    """[i, w, phi] of the motor and the spring-damper integrated as one RK4 system at 5 us."""
+    r, J = p["ratio"], p["J"]
+
+    def rhs(y, t):
+        i, w, phi, phi_far = y
+        tau = -(k_c * (phi - phi_far) + c_c * (w - (w_far + a_far * t)))
+        return np.array([(12.0 - p["R"] * i - p["k"] * r * w) / p["L"],
+                         (p["eta"] * r * (p["k"] * i - p["b"] * r * w) + tau) / (J * r * r), w, w_far + a_far * t])
+
+    y, h, t = np.zeros(4), 5e-6, 0.0
+    for _ in range(int(round(t_end / h))):
+        k1 = rhs(y, t)
+        k2 = rhs(y + 0.5 * h * k1, t + 0.5 * h)
+        k3 = rhs(y + 0.5 * h * k2, t + 0.5 * h)
+        k4 = rhs(y + h * k3, t + h)
+        y, t = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), t + h
+    return y[:3]
 
 
 def test_following_the_load_expansion_is_exact_for_a_linear_load_and_second_order_against_a_held_torque():
@@ -86,25 +111,9 @@ def test_following_the_load_expansion_is_exact_for_a_linear_load_and_second_orde
     (one RK4 system) whatever the communication step, while a held torque lags it by O(step)."""
     p = validate(motor.PARAMETERS, {})
     k_c, c_c, w_far = 0.5, 2e-3, 5.0
-    # the reference: motor and spring in one RK4 system at 5 us
-    r, J = p["ratio"], p["J"]
-
-    def rhs(y):
-        i, w, phi, phi_far = y
-        tau = -(k_c * (phi - phi_far) + c_c * (w - w_far))
-        return np.array([(12.0 - p["R"] * i - p["k"] * r * w) / p["L"],
-                         (p["eta"] * r * (p["k"] * i - p["b"] * r * w) + tau) / (J * r * r), w, w_far])
-
-    y, h = np.zeros(4), 5e-6
-    for _ in range(int(round(0.2 / h))):
-        a = rhs(y)
-        b = rhs(y + 0.5 * h * a)
-        c = rhs(y + 0.5 * h * b)
-        d = rhs(y + h * c)
-        y = y + h / 6 * (a + 2 * b + 2 * c + d)
-    ref = y[:3]
-    held = {hc: _spring_load_system(p, 12.0, k_c, c_c, w_far, 0.2, hc, False) for hc in (2e-3, 1e-3)}
-    followed = {hc: _spring_load_system(p, 12.0, k_c, c_c, w_far, 0.2, hc, True) for hc in (2e-3, 1e-3)}
+    ref = _spring_load_reference(p, k_c, c_c, w_far, 0.0, 0.2)
+    held = {hc: _spring_load_system(p, 12.0, k_c, c_c, w_far, 0.2, hc, "held") for hc in (2e-3, 1e-3)}
+    followed = {hc: _spring_load_system(p, 12.0, k_c, c_c, w_far, 0.2, hc, "followed") for hc in (2e-3, 1e-3)}
     for hc in (2e-3, 1e-3):
         assert followed[hc] == pytest.approx(ref, rel=1e-6)  # exact up to the motor's own RK4 step
     err = {hc: abs(held[hc][1] - ref[1]) for hc in held}  # speed error of the held torque
@@ -118,39 +127,13 @@ def test_an_accelerating_load_is_followed_with_its_acceleration_from_the_last_st
     the co-simulated motor is off only by what the first step (acceleration unknown, 0) left."""
     p = validate(motor.PARAMETERS, {})
     k_c, c_c, w0, a = 0.5, 2e-3, 5.0, 40.0
-    r, J = p["ratio"], p["J"]
-
-    def rhs(y, t):
-        i, w, phi, phi_far = y
-        tau = -(k_c * (phi - phi_far) + c_c * (w - (w0 + a * t)))
-        return np.array([(12.0 - p["R"] * i - p["k"] * r * w) / p["L"],
-                         (p["eta"] * r * (p["k"] * i - p["b"] * r * w) + tau) / (J * r * r), w, w0 + a * t])
-
-    y, h, t = np.zeros(4), 5e-6, 0.0
-    for _ in range(int(round(0.2 / h))):
-        k1 = rhs(y, t)
-        k2 = rhs(y + 0.5 * h * k1, t + 0.5 * h)
-        k3 = rhs(y + 0.5 * h * k2, t + 0.5 * h)
-        k4 = rhs(y + h * k3, t + h)
-        y, t = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), t + h
-    c = np.array([p[k] for k in ("R", "L", "k", "J", "b", "ratio", "eta")])
-
-    def constant_speed(hc):  # the far end extrapolated at its speed only
-        x, n_sub, phi_far, t = np.zeros(3), int(round(hc / 5e-5)), 0.0, 0.0
-        for _ in range(int(round(0.2 / hc))):
-            twist, rate = x[2] - phi_far, x[1] - (w0 + a * t)
-            motor.motor_advance_coupled(x, 12.0, -(k_c * twist + c_c * rate), k_c, c_c, x[1] - rate, 0.0,
-                                        hc / n_sub, n_sub, *c)
-            phi_far += (w0 + a * (t + 0.5 * hc)) * hc
-            t += hc
-        return x
-
+    y = _spring_load_reference(p, k_c, c_c, w0, a, 0.2)
     err = {}
     for hc in (2e-3, 1e-3):
-        followed = _spring_load_system(p, 12.0, k_c, c_c, w0, 0.2, hc, True, a_far=a)
-        held = _spring_load_system(p, 12.0, k_c, c_c, w0, 0.2, hc, False, a_far=a)
+        followed, held, slow = (_spring_load_system(p, 12.0, k_c, c_c, w0, 0.2, hc, mode, a_far=a)
+                                for mode in ("followed", "held", "constant speed"))
         err[hc] = abs(followed[2] - y[2])
-        slow = abs(constant_speed(hc)[2] - y[2])
+        slow = abs(slow[2] - y[2])
         print(f"h {hc}: angle error followed {err[hc]:.2e}, constant far speed {slow:.2e}, held {abs(held[2] - y[2]):.2e} rad")
         assert err[hc] < 0.05 * slow < 0.05 * abs(held[2] - y[2])  # measured: 1/90 and 1/180 of it
     assert err[1e-3] < 0.3 * err[2e-3]  # the first step's error, second order in the step
