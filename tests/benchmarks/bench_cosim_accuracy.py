@@ -32,6 +32,7 @@ import argparse
 
 import numpy as np
 
+from fmus.errors import InputError
 from fmus.physics.drillstring import Drillstring
 from fmus.signals import MEASUREMENTS
 from orchestrator.master import SolverSettings
@@ -112,6 +113,10 @@ def main():
     ap.add_argument("--seeds", type=int, default=0,
                     help="compare mean RMS values over seeds 0..N-1 instead of one run per scenario")
     args = ap.parse_args()
+    try:
+        scenarios(args)
+    except InputError as exc:
+        ap.error(str(exc))  # one line and exit status 2
     names = [s.name for s in MEASUREMENTS]
     if args.seeds:
         return over_seeds(args, names)
