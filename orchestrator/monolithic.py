@@ -1,7 +1,10 @@
 """The same physics run monolithically in one process: motor, coupling and drillstring integrated
 together at the drillstring's internal step (no FMI boundary, no communication-step coupling).
 
-It is the reference for the co-simulation's accuracy and the baseline of its overhead.
+It is the reference for the co-simulation's accuracy and the baseline of its overhead. How far the
+reference itself determines a run's RMS values is measured with two variants of the run's values:
+the drillstring's internal step halved (``at_half_step``) and the supply voltage or the initial
+bow changed by a rounding-level fraction of itself (``perturbed``).
 """
 
 from __future__ import annotations
@@ -57,3 +60,27 @@ def run_monolithic(values: dict, stop_time: float, step_size: float = 1e-3, reco
     signals = {record[j]: motor_rows[:, c].copy() for c, j in enumerate(motor_cols)}
     signals.update({record[j]: string_rows[:, c].copy() for c, j in enumerate(string_cols)})
     return Result(np.arange(n + 1) * step_size, {key: signals[key] for key in record})
+
+
+#: Relative perturbation of ``perturbed``: 1.2 uV in 12 V, far below any interface error.
+PERTURBATION = 1e-7
+
+
+def at_half_step(values: dict) -> dict:
+    """The run's ``values`` with the drillstring's internal step at half its default (or set) one."""
+    ds = dict(values.get("drillstring", {}))
+    ds["max_step"] = drillstring.Drillstring(ds).dt_max / 2
+    return dict(values, drillstring=ds)
+
+
+def perturbed(values: dict, eps: float = PERTURBATION) -> list:
+    """The run's ``values`` with the supply voltage, and separately the initial lateral bow (when
+    the run has one), scaled by 1 + ``eps``."""
+    mv = dict(values.get("motor", {}))
+    mv["v"] = mv.get("v", 12.0) * (1.0 + eps)
+    out = [dict(values, motor=mv)]
+    ds = dict(values.get("drillstring", {}))
+    if ds.get("lateral_disturbance", 0.0) > 0.0:
+        ds["lateral_disturbance"] *= 1.0 + eps
+        out.append(dict(values, drillstring=ds))
+    return out

@@ -3,6 +3,7 @@ run monolithically in one process, RMS of each surface signal, every scenario.
 
     python tests/benchmarks/bench_cosim_accuracy.py [--duration 5] [--seed 0] [--skip 1] [--method gauss-seidel]
                                                     [--half-step] [--sensitivity] [--seeds N]
+                                                    [--determinacy N [--determinate-below PERCENT] [--out F.csv]]
 
 Prints, per scenario and surface signal, the relative difference of the RMS values
 |RMS(co-sim) - RMS(monolithic)| / RMS(monolithic) [%] over the run after ``--skip`` seconds (the
@@ -24,19 +25,27 @@ co-simulation with that of the monolithic run (signed relative difference), with
 interval (runs resampled) of that difference (with ``--half-step``, a second row does the same for
 the monolithic run at half its internal step: the reference's own ensemble spread), and the range of the single-run differences: the ensemble the
 training sets are drawn from, and the comparison that stays meaningful for sensitive runs.
+
+``--determinacy N`` applies the 1 % target to single runs where it can be decided: for seeds
+0..N-1 of each scenario it measures, per signal, how well the monolithic run determines its own
+RMS (the larger of its change at half its internal step and under the 1e-7 perturbation). An entry
+is *determinate* when that change is below ``--determinate-below`` (default 0.5 %, half the
+target): the reference is then a number to better than the tolerance, and the co-simulation must
+match it within 1 %. The other entries are counted, not judged: their reference is not defined to
+1 %. ``--out FILE.csv`` writes every entry (scenario, seed, signal, the three differences [%]).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 
 import numpy as np
 
 from fmus.errors import InputError
-from fmus.physics.drillstring import Drillstring
 from fmus.signals import MEASUREMENTS
 from orchestrator.master import SolverSettings
-from orchestrator.monolithic import run_monolithic
+from orchestrator.monolithic import PERTURBATION, at_half_step, perturbed, run_monolithic
 from orchestrator.scenarios import get_scenario, library
 from orchestrator.system import builtin_master
 
@@ -47,27 +56,11 @@ def rms(x) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
 
 
-PERTURBATION = 1e-7  # relative change of the supply voltage and of the initial bow (--sensitivity)
-
-
 def scenarios(args) -> list:
     names = [n.strip() for n in args.scenarios.split(",") if n.strip()] or list(library())
     for n in names:
         get_scenario(n)  # an unknown name is refused with the library's list
     return names
-
-
-def perturbed(values: dict, eps: float = PERTURBATION) -> list:
-    """The run's values with the supply voltage, and separately the initial lateral bow (when the
-    run has one), scaled by 1 + ``eps``."""
-    motor = dict(values.get("motor", {}))
-    motor["v"] = motor.get("v", 12.0) * (1.0 + eps)
-    out = [dict(values, motor=motor)]
-    ds = dict(values.get("drillstring", {}))
-    if ds.get("lateral_disturbance", 0.0) > 0.0:
-        ds["lateral_disturbance"] *= 1.0 + eps
-        out.append(dict(values, drillstring=ds))
-    return out
 
 
 def compare(master, values: dict, duration: float, step: float, skip: float, half_step: bool = False,
@@ -80,9 +73,7 @@ def compare(master, values: dict, duration: float, step: float, skip: float, hal
     k = int(round(skip / step))
     extra = []
     if half_step:
-        ds = dict(values.get("drillstring", {}))
-        ds["max_step"] = Drillstring(ds).dt_max / 2
-        extra.append([run_monolithic(dict(values, drillstring=ds), duration, step, record=SURFACE)])
+        extra.append([run_monolithic(at_half_step(values), duration, step, record=SURFACE)])
     if sensitivity:
         extra.append([run_monolithic(v, duration, step, record=SURFACE) for v in perturbed(values, eps)])
     out = {"half-step RMS": {}}
@@ -105,21 +96,31 @@ def main():
     ap.add_argument("--half-step", action="store_true",
                     help="also print the monolithic run against itself at half the internal step")
     ap.add_argument("--perturbation", type=float, default=PERTURBATION,
-                    help="relative perturbation of --sensitivity (default %(default)g)")
+                    help="relative perturbation of --sensitivity and --determinacy (default %(default)g)")
     ap.add_argument("--sensitivity", action="store_true",
                     help="also print how far the monolithic run moves when its supply voltage or initial bow "
                          f"changes by {PERTURBATION:g} of itself")
     ap.add_argument("--scenarios", default="", help="comma-separated scenario names (default: every scenario)")
     ap.add_argument("--seeds", type=int, default=0,
                     help="compare mean RMS values over seeds 0..N-1 instead of one run per scenario")
+    ap.add_argument("--determinacy", type=int, default=0, metavar="N",
+                    help="judge single runs of seeds 0..N-1 wherever the monolithic reference determines its own RMS")
+    ap.add_argument("--determinate-below", type=float, default=0.5, metavar="PERCENT",
+                    help="largest change of the reference under its half step and the perturbation for an "
+                         "entry to be judged (default %(default)g %%)")
+    ap.add_argument("--out", default="", help="with --determinacy: CSV file of every entry")
     args = ap.parse_args()
     try:
         scenarios(args)
     except InputError as exc:
         ap.error(str(exc))  # one line and exit status 2
     names = [s.name for s in MEASUREMENTS]
+    if args.seeds and args.determinacy:
+        ap.error("--seeds and --determinacy are two different comparisons; give one")
     if args.seeds:
         return over_seeds(args, names)
+    if args.determinacy:
+        return determinacy(args, names)
     print(f"co-simulation ({args.method}, {args.step * 1e3:g} ms step) vs monolithic, {args.duration:g} s runs, "
           f"seed {args.seed}, RMS after {args.skip:g} s: relative difference [%]")
     if args.half_step:
@@ -182,6 +183,52 @@ def over_seeds(args, names) -> None:
                     cells.append(f"{diff:+6.2f} [{lo:+6.2f},{hi:+6.2f}] {np.max(100 * np.abs(a - b) / b):6.2f}")
                 print(f"{scen if col == 0 else '  ' + label:<9}" + "".join(f"{c:>34}" for c in cells), flush=True)
     print("largest |end| of the 95 % interval: " + ", ".join(f"{n} {worst[n][0]:.2f} % ({worst[n][1]})" for n in names))
+
+
+def determinacy(args, names) -> None:
+    limit = args.determinate_below / 100
+    print(f"co-simulation ({args.method}, {args.step * 1e3:g} ms step) vs monolithic, {args.duration:g} s runs, "
+          f"seeds 0..{args.determinacy - 1}, RMS after {args.skip:g} s. An entry (run, signal) is determinate when "
+          f"the monolithic run moves by less than {args.determinate_below:g} % at half its internal step and under "
+          f"a {args.perturbation:g} perturbation; the target (<= 1 %) is judged on those.")
+    print(f"{'scenario':<9}{'entries':>9}{'determinate':>13}{'of them <= 1 %':>16}{'largest [%]':>13}"
+          f"{'others <= 1 %':>15}")
+    rows, total = [], [0, 0, 0, 0, 0]
+    worst = (0.0, "")
+    with builtin_master(SolverSettings(step_size=args.step, method=args.method)) as master:
+        for scen in scenarios(args):
+            count = [0, 0, 0, 0, 0]  # entries, determinate, determinate within 1 %, others, others within 1 %
+            largest = 0.0
+            for seed in range(args.determinacy):
+                res = compare(master, get_scenario(scen).sample(seed), args.duration, args.step, args.skip,
+                              half_step=True, sensitivity=True, eps=args.perturbation)
+                for n in names:
+                    diff, half, moved = res[n][2:]
+                    rows.append((scen, seed, n, 100 * diff, 100 * half, 100 * moved))
+                    count[0] += 1
+                    if max(half, moved) < limit:
+                        count[1] += 1
+                        count[2] += diff <= 0.01
+                        largest = max(largest, diff)
+                        if diff > worst[0]:
+                            worst = (diff, f"{scen} seed {seed} {n}")
+                    else:
+                        count[3] += 1
+                        count[4] += diff <= 0.01
+            total = [t + c for t, c in zip(total, count)]
+            print(f"{scen:<9}{count[0]:>9}{count[1]:>13}{count[2]:>16}{100 * largest:>13.3f}"
+                  f"{f'{count[4]} of {count[3]}':>15}", flush=True)
+    print(f"{'all':<9}{total[0]:>9}{total[1]:>13}{total[2]:>16}{100 * worst[0]:>13.3f}"
+          f"{f'{total[4]} of {total[3]}':>15}")
+    if args.out:
+        with open(args.out, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["scenario", "seed", "signal", "cosim_difference_pct", "half_step_difference_pct",
+                        "perturbed_difference_pct"])
+            w.writerows((s, k, n, f"{a:.6g}", f"{b:.6g}", f"{c:.6g}") for s, k, n, a, b, c in rows)
+    missed = total[1] - total[2]
+    print(f"target <= 1 % on the {total[1]} determinate entries: "
+          + ("met" if not missed else f"missed on {missed}") + f" (largest {100 * worst[0]:.3f} %, {worst[1]})")
 
 
 if __name__ == "__main__":
