@@ -5,7 +5,7 @@ import pytest
 
 from fmus.errors import InputError, SimulationError
 from orchestrator.master import SolverSettings
-from orchestrator.monolithic import run_monolithic
+from orchestrator.monolithic import at_half_step, perturbed, run_monolithic
 
 SURFACE = [("motor", "i"), ("drillstring", "platform.a"), ("drillstring", "top.w"), ("drillstring", "top.a_lat")]
 CASE = {"motor": {"v": 12.0}, "drillstring": {"cam_step": 0.004, "lateral_disturbance": 2e-3, "bit_imbalance": 1e-3}}
@@ -31,11 +31,12 @@ def test_time_grid_and_output_interval(system):
         SolverSettings(step_size=1e-3, output_interval=2.5e-3)
 
 
-# RMS agreement of each surface signal with the monolithic run at a 1 ms communication step.
-# Measured on this bit-bounce case: current 0.2 %, rotary speed 0.6 %, platform axial acceleration
-# 1.8 %, lateral acceleration 2.0 %: the two accelerations miss the 1 % target (the bounce impacts
-# make them sensitive: a 1e-8 m change of the initial bow alone moves them by 0.1-0.4 %).
-TOLERANCE = {"i": 0.01, "platform.a": 0.03, "top.w": 0.01, "top.a_lat": 0.03}
+# RMS agreement of each surface signal with the monolithic run at a 1 ms communication step, within
+# the 1 % target. Measured on this bit-bounce case: current 0.01 %, platform axial acceleration
+# 0.22 %, rotary speed 0.02 %, lateral acceleration 0.15 % (it used to miss on both accelerations,
+# 1.8 and 2.0 %, with the coupling's torque held over the step); the reference itself moves by at
+# most 0.14 % at half its internal step or with a 1e-7 change of its supply voltage.
+TOLERANCE = 0.01
 
 
 def test_cosimulation_matches_monolithic_run(system):
@@ -46,7 +47,7 @@ def test_cosimulation_matches_monolithic_run(system):
     for key in SURFACE:
         a, b = rms(cosim[key][skip:]), rms(mono[key][skip:])
         print(key, a, b, f"{100 * abs(a - b) / b:.2f} %")
-        assert abs(a - b) <= TOLERANCE[key[1]] * b, key
+        assert abs(a - b) <= TOLERANCE * b, key
 
 
 # Every scenario (issue 3: "within 1 % on the RMS of each surface signal for a 5 s run of every
@@ -64,7 +65,10 @@ def test_cosimulation_matches_monolithic_run(system):
 # moves seven of them by 0.46-1.7 %, and 1e-5 the other three (BB-H lateral, WH-M) by 0.45-10 %,
 # so only a bit-identical replay of the monolithic run could match them to 1 %. Over 40 seeds
 # (bench_cosim_accuracy.py --seeds 40) the mean RMS of every one of these scenarios agrees within
-# 1 % (largest: WH-H axial, -0.85 %).
+# 1 % (largest: WH-H axial, -0.85 %). Over seeds 0..19 of every scenario, every entry whose
+# reference determines its own RMS to 0.5 % (half step and 1e-7 perturbation) is within 1 %
+# (bench_cosim_accuracy.py --determinacy 20); each excused miss below is checked to be one whose
+# reference does not (test_every_excused_miss_is_an_entry_its_reference_does_not_determine).
 MEASURED_MISS = {  # (scenario, signal): (measured, monolithic at dt/2, monolithic perturbed by 1e-7) [%]
     ("SS-M", "motor_current"): (1.68, 1.41, 1.17), ("SS-M", "rotary_speed"): (1.13, 0.73, 0.61),
     ("SS-M", "lateral_acceleration"): (1.55, 1.60, 0.46),
@@ -121,6 +125,28 @@ def test_the_misses_are_runs_a_rounding_level_perturbation_moves_and_the_passes_
     print({k: f"{100 * v:.4f} %" for k, v in moved.items()})
     assert moved["SS-M"] > 0.01
     assert moved["SS-H"] < 1e-4
+
+
+def test_every_excused_miss_is_an_entry_its_reference_does_not_determine(scenario_rms):
+    """An expected failure above is excused only where the monolithic reference is itself not a
+    number to the tolerance: at half its internal step, or with its supply voltage or initial bow
+    changed by 1e-7 of itself, its RMS moves by at least half the 1 % target."""
+    from fmus.signals import MEASUREMENTS
+    from orchestrator.scenarios import get_scenario
+
+    moved = {}
+    for scen in sorted({s for s, _ in MEASURED_MISS}):
+        values = get_scenario(scen).sample(0)
+        sigs = [sig for sig in MEASUREMENTS if (scen, sig.name) in MEASURED_MISS]
+        keys = [sig.source for sig in sigs]
+        runs = [run_monolithic(v, 5.0, 1e-3, record=keys) for v in (at_half_step(values), *perturbed(values))]
+        for sig in sigs:
+            b = scenario_rms[scen][sig.source][1]
+            moved[scen, sig.name] = max(abs(rms(r[sig.source][1000:]) - b) / b for r in runs)
+    print({f"{s} {n}": f"{100 * v:.2f} %" for (s, n), v in moved.items()})
+    assert moved.keys() == MEASURED_MISS.keys()
+    determinate = [k for k, v in moved.items() if v < 0.005]
+    assert not determinate, f"excused, but the reference determines them to 0.5 %: {determinate}"
 
 
 @pytest.mark.parametrize("scenario,signal,source", list(_scenario_cases()))
