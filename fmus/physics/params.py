@@ -37,9 +37,10 @@ class Param:
         if self.integer and x != round(x):
             return f"{self.name} must be an integer, got {value!r}"
         if x < self.low or (self.low_open and x == self.low) or x > self.high:
-            lo = "(" if self.low_open else "["
+            lo = "(" if self.low_open or math.isinf(self.low) else "["
+            hi = ")" if math.isinf(self.high) else "]"  # an infinite bound is never a value
             unit = "" if self.unit == "1" else f" {self.unit}"
-            return f"{self.name} = {value!r}{unit} is outside {lo}{self.low:g}, {self.high:g}]"
+            return f"{self.name} = {value!r}{unit} is outside {lo}{self.low:g}, {self.high:g}{hi}"
         return None
 
 

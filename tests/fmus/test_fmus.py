@@ -235,8 +235,8 @@ def _errors_naming(records, text):
 
 
 @pytest.mark.parametrize("name,param,value,expected", [
-    ("FlexibleCoupling", "k_stop", -5.0, "k_stop = -5.0 N.m/rad is outside (0, inf]"),  # negative stiffness
-    ("Drillstring", "bit_mass", -0.8, "bit_mass = -0.8 kg is outside (0, inf]"),  # negative mass
+    ("FlexibleCoupling", "k_stop", -5.0, "k_stop = -5.0 N.m/rad is outside (0, inf)"),  # negative stiffness
+    ("Drillstring", "bit_mass", -0.8, "bit_mass = -0.8 kg is outside (0, inf)"),  # negative mass
     ("Drillstring", "bit_mass", float("nan"), "bit_mass must be finite, got nan"),
     ("Drillstring", "n_segments", 61, "n_segments = 61 is outside [2, 60]"),
     ("Drillstring", "n_segments", 1, "n_segments = 1 is outside [2, 60]"),
