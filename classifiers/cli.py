@@ -30,7 +30,11 @@ def _positive(text: str) -> float:
 
 def register(subparsers) -> None:
     """Add the classifier sub-commands to the ``drilltwin`` parser."""
-    train = subparsers.add_parser("train", help="train the HMM bank on a training-set directory")
+    train = subparsers.add_parser(
+        "train", help="train the HMM bank on a training-set directory",
+        description="Train one Gaussian hidden Markov model per class (hmmlearn) on the windowed surface "
+                    "signals of a training set from `drilltwin dataset`, labelled by downhole truth; "
+                    "calibrate the posteriors and the UNKNOWN rejection, and write the model directory.")
     train.add_argument("--data", required=True, type=Path, help="training-set directory (manifest.csv + runs)")
     train.add_argument("--out", required=True, type=Path, help="model directory to write")
     train.add_argument("--states", type=int, default=4, help="hidden states per class model (default 4)")
@@ -50,7 +54,12 @@ def register(subparsers) -> None:
     train.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
     train.set_defaults(handler=train_command)
 
-    classify = subparsers.add_parser("classify", help="classify a measurement CSV window by window")
+    classify = subparsers.add_parser(
+        "classify", help="classify a measurement CSV window by window",
+        description="Score each window of a measurement (time, motor_current [A], axial_acceleration "
+                    "[m/s2], rotary_speed [rad/s], lateral_acceleration [m/s2]) under every class model "
+                    "and print the most likely condition with its posterior, or UNKNOWN when no model "
+                    "explains the window or a sensor looks faulty.")
     classify.add_argument("--model", required=True, type=Path, help="model directory from `drilltwin train`")
     classify.add_argument("--input", required=True, type=Path, help="measurement CSV (or Parquet)")
     classify.add_argument("--window", type=_positive, help="window, s (default: the model's)")
@@ -58,7 +67,11 @@ def register(subparsers) -> None:
     classify.add_argument("--json", action="store_true", help="print JSON instead of a table")
     classify.set_defaults(handler=classify_command)
 
-    evaluate = subparsers.add_parser("evaluate", help="evaluate a model on a held-out training-set directory")
+    evaluate = subparsers.add_parser(
+        "evaluate", help="evaluate a model on a held-out training-set directory",
+        description="Classify every window of a set of unseen runs and write the confusion matrix, "
+                    "per-class recall, mechanism accuracy, calibration (ECE, reliability diagram) and "
+                    "rejection rates.")
     evaluate.add_argument("--model", required=True, type=Path, help="model directory from `drilltwin train`")
     evaluate.add_argument("--data", required=True, type=Path, help="training-set directory of unseen runs")
     evaluate.add_argument("--out", type=Path, default=Path("evaluation"),

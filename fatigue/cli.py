@@ -25,8 +25,10 @@ def register(subparsers) -> None:
     p.add_argument("--loads", required=True, help="loads CSV (as written by drilltwin simulate --loads)")
     p.add_argument("--geometry", help="joint TOML with [geometry] and [mesh] (default: packaged joint.toml)")
     p.add_argument("--material", help="material TOML (default: packaged apparatus_steel.toml)")
-    p.add_argument("--criterion", choices=CRITERIA, default="MATAKE_MODI_AV")
-    p.add_argument("--projection", choices=PROJECTIONS, default="UN_AXE")
+    p.add_argument("--criterion", choices=CRITERIA, default="MATAKE_MODI_AV",
+                   help="critical-plane criterion (Code_Aster names; default %(default)s)")
+    p.add_argument("--projection", choices=PROJECTIONS, default="UN_AXE",
+                   help="shear-amplitude projection on the plane (default %(default)s)")
     p.add_argument("--delta-osci", type=float, default=0.0, help="peak filter threshold DELTA_OSCI (Pa)")
     speed = p.add_mutually_exclusive_group()
     speed.add_argument("--rotary-speed", type=float, help="rotary speed in rad/s (default 100 rpm)")

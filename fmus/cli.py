@@ -63,6 +63,8 @@ def register(subparsers) -> None:
     c.add_argument("--out", required=True, metavar="FILE.fmu", help="FMU to write (replaced atomically)")
     c.add_argument("--system", metavar="FILE.ssp", help="pack this SSP's system instead of the built-in one")
     c.set_defaults(handler=_container)
-    t = sub.add_parser("ports", help="print every FMU's ports and parameters as Markdown tables")
+    t = sub.add_parser("ports", help="print every FMU's ports and parameters as Markdown tables",
+                       description="Print, per FMU, its inputs, outputs and parameters with units, start "
+                                   "values and ranges: the port contract a vendor FMU is mapped onto.")
     t.set_defaults(handler=_ports)
     p.set_defaults(handler=lambda args: (p.print_help(), 2)[1])

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 
 from fmus.errors import DrillTwinError
@@ -63,6 +64,14 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"drilltwin {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # the reader went away (`drilltwin scenarios | head`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except OSError as exc:  # a file the command could not read or write: one line, not a traceback
+        if args.debug:
+            raise
+        print(f"drilltwin {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"drilltwin {args.command}: interrupted", file=sys.stderr)
         return 130

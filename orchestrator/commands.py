@@ -30,18 +30,20 @@ def _outputs_must_differ(*paths):
 
 
 def _simulate(args) -> int:
-    from .io import write_table
+    from .io import check_writable, write_tables
     from .master import SolverSettings
-    from .run import parse_assignments, run_scenario
+    from .run import check_duration, parse_assignments, run_scenario
     from .scenarios import get_scenario
     from .ssp import load_system
 
     scenario = get_scenario(args.scenario)
     overrides = parse_assignments(args.set)
+    check_duration(scenario, args.duration)
+    scenario.sample(args.seed)  # a bad seed is refused before any work
     _outputs_must_differ(args.out, args.loads, args.truth)
     for p in (args.out, args.loads, args.truth):
-        if p and Path(p).suffix not in (".csv", ".parquet"):
-            raise InputError(f"{p}: output must end in .csv or .parquet")
+        if p:
+            check_writable(p)  # before the run, not after it
     system = load_system(args.system)
     if bool(args.replace) != bool(args.map):
         raise InputError("--replace COMPONENT=FILE.fmu and --map FILE.toml go together")
@@ -60,11 +62,9 @@ def _simulate(args) -> int:
     settings = SolverSettings(step_size=args.step, method=args.method)
     result = run_scenario(scenario, args.seed, args.duration, overrides, system, settings,
                           progress=_progress_bar(f"{scenario.name} seed {args.seed}"))
-    write_table(result.measurements, args.out)
-    if args.loads:
-        write_table(result.loads, args.loads)
-    if args.truth:
-        write_table(result.truth, args.truth)
+    # all or none: a failure leaves every file that was there as it was
+    write_tables([(df, p) for df, p in ((result.measurements, args.out), (result.loads, args.loads),
+                                        (result.truth, args.truth)) if p])
     m = result.metrics
     verdict = "agrees with" if result.label_ok else "CONTRADICTS"
     print(f"{scenario.name} seed {args.seed}: downhole truth says {result.label} ({verdict} the scenario); "
@@ -79,12 +79,14 @@ def _emulate(args) -> int:
     from classifiers.daq import DAQSettings
 
     from .emulate import Perturbation, emulate
-    from .io import write_table
+    from .io import check_writable, write_table
+    from .run import check_duration
     from .scenarios import get_scenario
 
-    if Path(args.out).suffix not in (".csv", ".parquet"):
-        raise InputError(f"{args.out}: output must end in .csv or .parquet")
+    check_writable(args.out)
     scenario = get_scenario(args.scenario)
+    check_duration(scenario, args.duration)
+    scenario.sample(args.seed)  # a bad seed is refused before any work
     perturbation = Perturbation(n_segments=args.segments, max_shift=args.max_shift, cam_shift=args.cam_shift)
     try:
         daq = DAQSettings(sample_rate_hz=args.sample_rate, bits=args.bits)
@@ -163,11 +165,22 @@ def _scenarios(args) -> int:
     from .scenarios import library
     from .truth import thresholds
 
+    from fmus.physics import ports
+
+    units = {}  # component.variable -> its unit, from the port contract
+    for c in ports.COMPONENTS:
+        units.update({f"{c.instance}.{q.name}": q.unit for q in c.parameters + c.ports})
+
+    def unit(key):
+        u = units.get(key, "1")
+        return "" if u == "1" else f" {u}"
+
     for s in library().values():
         print(f"{s.name:7s} {s.mechanism:10s} {s.severity or '-':2s} {s.description}")
+        print(f"          duration {s.duration:g} s, truth measured after the settling time {s.settle:g} s")
         for k, v in s.operating.items():
             var = s.variation.get(k)
-            print(f"          {k} = {v:g}" + (f"   varies: {var}" if var else ""))
+            print(f"          {k} = {v:g}{unit(k)}" + (f"   varies: {var}" if var else ""))
         for k, v in s.variation.items():
             if k not in s.operating:
                 print(f"          {k}   varies: {v}")
@@ -210,7 +223,9 @@ def register(subparsers) -> None:
                     "optionally the bit-joint loads (time, Fx, Fy, Fz [N], Mx, My, Mz [N.m]) and the "
                     "downhole truth, and prints the label the truth decides.")
     p.add_argument("--scenario", required=True, help="scenario name (see `drilltwin scenarios`) or a .toml file")
-    p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scenario's)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="simulated time [s], longer than the scenario's settling time (see `drilltwin scenarios`; "
+                        "default: the scenario's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the run-to-run variation (default 0)")
     p.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE",
                    help="override any FMU parameter or start value, e.g. drillstring.n_segments=18 (repeatable)")
@@ -232,8 +247,9 @@ def register(subparsers) -> None:
                     "processes by default, or on a Dask cluster with --scheduler. Run the same command again "
                     "to complete an interrupted set: finished runs are not redone.")
     d.add_argument("--out", required=True, metavar="DIR", help="dataset folder")
-    d.add_argument("--runs-per-class", type=int, required=True, metavar="N")
-    d.add_argument("--duration", type=float, required=True, metavar="S", help="simulated seconds per run")
+    d.add_argument("--runs-per-class", type=int, required=True, metavar="N", help="seeded runs of each class")
+    d.add_argument("--duration", type=float, required=True, metavar="S",
+                   help="simulated seconds per run, longer than the classes' settling time")
     d.add_argument("--classes", nargs="+", metavar="NAME", help="subset of the scenario library (default: all)")
     d.add_argument("--first-seed", type=int, default=0, help="seed of each class's first run (default 0)")
     d.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
@@ -261,10 +277,11 @@ def register(subparsers) -> None:
                     "shifted by up to --max-shift; a different cam step), recorded through the DAQ model "
                     "(anti-alias filter, sampling, 12-bit quantisation over the sensor ranges, noise, gain "
                     "and offset error). Same CSV schema as `simulate`.")
-    e.add_argument("--scenario", required=True)
-    e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--duration", type=float, default=None, help="simulated time [s]")
-    e.add_argument("--out", required=True, metavar="FILE")
+    e.add_argument("--scenario", required=True, help="scenario name (see `drilltwin scenarios`) or a .toml file")
+    e.add_argument("--seed", type=int, default=0, help="seed of the run and of the rig's differences (default 0)")
+    e.add_argument("--duration", type=float, default=None,
+                   help="simulated time [s], longer than the scenario's settling time (default: the scenario's)")
+    e.add_argument("--out", required=True, metavar="FILE", help="emulated measurement (.csv or .parquet)")
     e.add_argument("--segments", type=int, default=12, help="segments of the emulated rig (default 12)")
     e.add_argument("--max-shift", type=float, default=0.15, help="largest relative parameter shift (default 0.15)")
     e.add_argument("--cam-shift", type=float, default=0.15, help="largest relative cam-step shift (default 0.15)")
@@ -293,12 +310,16 @@ def register(subparsers) -> None:
         "demo", help="the whole twin on a fresh machine: FMUs, training set, training, an emulated measurement, the report",
         description="Build the FMUs, generate a small training set, train the HMM bank, emulate a measurement "
                     "of the physical rig (perturbed model + DAQ) and run the twin on it, writing the report.")
-    dm.add_argument("--out", required=True, metavar="DIR")
-    dm.add_argument("--runs-per-class", type=int, default=4)
+    dm.add_argument("--out", required=True, metavar="DIR", help="folder for the set, the model and the report")
+    dm.add_argument("--runs-per-class", type=int, default=4, help="training runs per class (default 4)")
     dm.add_argument("--duration", type=float, default=12.0, help="seconds per training run and of the measurement")
     dm.add_argument("--window", type=float, default=8.0, help="classification window [s]")
     dm.add_argument("--condition", default="BB-M", help="condition of the emulated measurement (default BB-M)")
-    dm.add_argument("--workers", type=int, default=None)
+    dm.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     dm.set_defaults(handler=_demo)
-    s = subparsers.add_parser("scenarios", help="list the scenario library with its parameters and truth thresholds")
+    s = subparsers.add_parser(
+        "scenarios", help="list the scenario library with its parameters and truth thresholds",
+        description="Print the ten scenarios (stick-slip, bit bounce and whirl at three severities, and "
+                    "NORMAL): operating point, run-to-run variation, default duration and settling time, "
+                    "and the downhole-truth thresholds that decide a run's label.")
     s.set_defaults(handler=_scenarios)

@@ -15,10 +15,25 @@ def _tmp(path: Path) -> Path:
     return path.with_name(f".{path.name}.part{os.getpid()}")
 
 
-def write_table(df: pd.DataFrame, path, metadata: dict | None = None) -> Path:
-    """Write ``df`` as CSV or Parquet (by extension), via a temporary file and a rename, so a
-    reader never sees a partial file and an existing file is only replaced by a complete one."""
+def check_writable(path) -> Path:
+    """Refuse, before any work, an output ``path`` that cannot be written: a folder, or a file in a
+    folder that cannot be made or written to (probed with the temporary file it will be written as)."""
     path = Path(path)
+    if path.suffix not in (".csv", ".parquet"):
+        raise InputError(f"{path}: output must end in .csv or .parquet")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, not a file")
+    tmp = _tmp(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.touch()
+        tmp.unlink()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot be written ({exc.strerror or exc})") from None
+    return path
+
+
+def _write_tmp(df: pd.DataFrame, path: Path, metadata: dict | None) -> Path:
     if path.suffix not in (".csv", ".parquet"):
         raise InputError(f"{path}: output must end in .csv or .parquet")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -35,11 +50,31 @@ def write_table(df: pd.DataFrame, path, metadata: dict | None = None) -> Path:
                 table = table.replace_schema_metadata({**(table.schema.metadata or {}),
                                                        b"drilltwin": json.dumps(metadata).encode()})
             pq.write_table(table, tmp)
-        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return tmp
+
+
+def write_table(df: pd.DataFrame, path, metadata: dict | None = None) -> Path:
+    """Write ``df`` as CSV or Parquet (by extension), via a temporary file and a rename, so a
+    reader never sees a partial file and an existing file is only replaced by a complete one."""
+    return write_tables([(df, path)], metadata)[0]
+
+
+def write_tables(items, metadata: dict | None = None) -> list[Path]:
+    """Write several ``(df, path)`` tables all or none: each to its temporary file first, and only
+    when all are complete are they renamed, so a failure leaves every existing file as it was."""
+    done = []
+    try:
+        for df, path in items:
+            done.append((_write_tmp(df, Path(path), metadata), Path(path)))
+        for tmp, path in done:
+            tmp.replace(path)
     finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+        for tmp, _ in done:
+            tmp.unlink(missing_ok=True)
+    return [path for _, path in done]
 
 
 def write_json(data: dict, path) -> Path:

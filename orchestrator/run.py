@@ -75,7 +75,8 @@ def check_values(system: SystemSpec, values: dict) -> None:
         specs = {p.name: p for p in table.parameters} if table else {}
         for var, value in vals.items():
             if var not in names:
-                near = difflib.get_close_matches(var, list(names), n=3, cutoff=0.5)
+                near = ([n for n in names if n.lower() == var.lower()]  # motor.r for motor.R
+                        or difflib.get_close_matches(var, list(names), n=3, cutoff=0.5))
                 hint = f"; did you mean {', '.join(comp + '.' + n for n in near)}?" if near else ""
                 raise InputError(f"{comp} has no parameter or input {var!r}{hint}")
             if var in specs:
@@ -140,6 +141,20 @@ def assess(truth: pd.DataFrame, values: dict, settle: float) -> tuple[dict, str]
     return m, label_from_truth(m)
 
 
+def check_duration(scenario: Scenario, duration: float | None) -> float:
+    """The run's duration [s]: the scenario's when None, else ``duration``, which must be a finite
+    number of seconds longer than the scenario's settling time (the truth metrics start after it)."""
+    if duration is None:
+        return scenario.duration
+    duration = float(duration)
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"the duration must be a positive number of seconds, got {duration:g}")
+    if duration <= scenario.settle:
+        raise InputError(f"the duration ({duration:g} s) must exceed {scenario.name}'s settling time of "
+                         f"{scenario.settle:g} s, after which the downhole truth is measured")
+    return duration
+
+
 def run_scenario(scenario: Scenario, seed: int, duration: float | None = None, overrides: dict | None = None,
                  system: SystemSpec | None = None, settings: SolverSettings | None = None, master=None,
                  progress=None) -> RunResult:
@@ -149,9 +164,7 @@ def run_scenario(scenario: Scenario, seed: int, duration: float | None = None, o
     for comp, vals in (overrides or {}).items():
         values.setdefault(comp, {}).update(vals)
     check_values(system, values)
-    duration = duration or scenario.duration
-    if duration <= scenario.settle:
-        raise InputError(f"duration {duration} s must exceed the scenario's settling time {scenario.settle} s")
+    duration = check_duration(scenario, duration)
     meas, loads, truth = run_values(system, values, duration, settings, master, progress)
     metrics, label = assess(truth, values, scenario.settle)
     return RunResult(scenario.name, seed, values, meas, loads, truth, metrics, label)

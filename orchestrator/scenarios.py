@@ -84,6 +84,8 @@ class Scenario:
         dict of str to dict
             {component: {variable: value}} with every operating value and its variation applied.
         """
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InputError(f"the seed must be a non-negative integer, got {seed!r}")
         rng = np.random.default_rng([seed, _stable_hash(self.name)])
         flat = dict(self.operating)
         for key in sorted(self.variation):

@@ -39,6 +39,14 @@ def test_set_reaches_structural_parameters(tmp_path, bounce):
     (["--set", "motor.R=abc"], "'abc' is not a number"),
     (["--set", "pump.q=1"], "no component 'pump'"),
     (["--out", "run.txt"], "must end in .csv or .parquet"),
+    (["--set", "motor.r=1"], "did you mean motor.R?"),
+    (["--duration", "0"], "the duration must be a positive number of seconds, got 0"),
+    (["--duration", "nan"], "the duration must be a positive number of seconds, got nan"),
+    (["--duration", "0.8"], "must exceed BB-M's settling time of 1 s"),
+    (["--seed", "-1"], "the seed must be a non-negative integer, got -1"),
+    # outputs that cannot be written are refused before the run, not after it
+    (["--loads", "run.csv/loads.csv"], "run.csv/loads.csv: cannot be written"),
+    (["--truth", "folder.csv"], "folder.csv: is a folder, not a file"),
 ])
 def test_bad_input_is_one_line_and_exit_code_2(tmp_path, capsys, monkeypatch, bounce, args, message):
     monkeypatch.chdir(tmp_path)
@@ -50,6 +58,7 @@ def test_bad_input_is_one_line_and_exit_code_2(tmp_path, capsys, monkeypatch, bo
             full += args[k:k + 2]
     existing = tmp_path / "run.csv"
     existing.write_text("precious\n")
+    (tmp_path / "folder.csv").mkdir()
     rc = main(full)
     err = capsys.readouterr().err.strip()
     assert rc == 2
@@ -62,3 +71,22 @@ def test_scenarios_lists_thresholds(capsys):
     assert main(["scenarios"]) == 0
     out = capsys.readouterr().out
     assert "Truth thresholds" in out and "min_contact_duty" in out
+    # with units and the settling time a run must outlast
+    assert "motor.v = 12 V" in out and "drillstring.wob = 40 N" in out
+    assert "duration 20 s, truth measured after the settling time 2 s" in out
+
+
+def test_tables_of_a_run_are_written_all_or_none(tmp_path):
+    """A table that cannot be written leaves the others' existing files as they were."""
+    from orchestrator.io import write_tables
+
+    old = tmp_path / "run.csv"
+    old.write_text("precious\n")
+    (tmp_path / "blocker").write_text("a file where a folder is needed")
+    df = pd.DataFrame({"time": [0.0, 1e-3], "motor_current": [0.1, 0.2]})
+    with pytest.raises(OSError):
+        write_tables([(df, old), (df, tmp_path / "blocker" / "loads.csv")])
+    assert old.read_text() == "precious\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["blocker", "run.csv"]  # no temporary left
+    write_tables([(df, old), (df, tmp_path / "loads.csv")])
+    assert pd.read_csv(old).equals(df) and pd.read_csv(tmp_path / "loads.csv").equals(df)
