@@ -39,7 +39,7 @@ import json
 import logging
 import os
 import traceback
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -88,6 +88,8 @@ class DatasetSpec:
             raise InputError(f"--runs-per-class must be at least 1, got {self.runs_per_class}")
         if not self.duration > 0:
             raise InputError(f"--duration must be positive, got {self.duration}")
+        if self.first_seed < 0:
+            raise InputError(f"--first-seed must be a non-negative integer, got {self.first_seed}")
         if self.file_format not in ("parquet", "csv"):
             raise InputError(f"--format must be parquet or csv, got {self.file_format!r}")
         if not 0.0 <= self.model_variation < 1.0:
@@ -283,13 +285,41 @@ def _run_jobs(spec_dict: dict, names: dict, jobs: list, out: Path, workers, sche
     return failed, len(todo)
 
 
+#: The settings every run of a set is made with: a set is only completed with the same ones (the
+#: classes, runs per class, first seed and ``fill`` may change: they choose which runs there are).
+RUN_SETTINGS = ("duration", "file_format", "loads", "model_variation", "emulate", "segments", "max_shift",
+                "cam_shift")
+
+
+def check_resumable(spec: DatasetSpec, out: Path) -> None:
+    """Refuse to add runs to ``out`` when its finished runs were made with other run settings."""
+    info = out / "dataset.json"
+    if not info.exists() or not any((out / "runs").glob("*.json")):
+        return
+    try:
+        old = json.loads(info.read_text())["spec"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"{info}: cannot read the set's settings ({exc}); give another --out") from None
+    new = asdict(spec)
+    default = {f.name: f.default for f in fields(DatasetSpec)}  # a setting added since the set was made
+    differ = [f"{k} {old.get(k, default[k])!r} (asked: {new[k]!r})" for k in RUN_SETTINGS
+              if old.get(k, default[k]) != new[k]]
+    if differ:
+        raise InputError(f"{out} holds runs made with other settings: {', '.join(differ)}; "
+                         "give the same settings to complete it, or another --out")
+
+
 def generate(spec: DatasetSpec, workers: int | None = None, scheduler: str | None = None,
              progress: bool = True) -> pd.DataFrame:
     """Generate (or complete) the dataset ``spec``; returns the manifest."""
+    from .run import check_duration
     from .scenarios import get_scenario
 
     names = {c: get_scenario(c).name for c in spec.classes}  # unknown names fail before any work
+    for c in spec.classes:
+        check_duration(get_scenario(c), spec.duration)
     out = Path(spec.out)
+    check_resumable(spec, out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     write_json({"spec": asdict(spec), "package_version": package_version()}, out / "dataset.json")
     spec_dict = asdict(spec)

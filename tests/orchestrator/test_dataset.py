@@ -11,6 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from fmus.errors import InputError
 from orchestrator.dataset import DatasetSpec, generate, run_id
 
 HERE = Path(__file__).parent
@@ -35,6 +36,31 @@ def test_manifest_records_every_run(tmp_path):
     rec = json.loads((tmp_path / "runs" / "BB-M_0001.json").read_text())
     assert rec["values"]["drillstring"]["wob"] == pytest.approx(manifest["drillstring.wob"][1])
     assert manifest["drillstring.wob"][0] != manifest["drillstring.wob"][1]
+
+
+def test_a_set_is_only_completed_with_the_settings_its_runs_were_made_with(tmp_path):
+    generate(spec(tmp_path, runs=1), workers=1, progress=False)
+    before = {p.name: p.read_bytes() for p in (tmp_path / "runs").iterdir()}
+    info = (tmp_path / "dataset.json").read_text()
+    with pytest.raises(InputError, match=r"holds runs made with other settings: duration 1.5 \(asked: 2.0\)"):
+        generate(spec(tmp_path, runs=2, duration=2.0), workers=1, progress=False)
+    assert {p.name: p.read_bytes() for p in (tmp_path / "runs").iterdir()} == before
+    assert (tmp_path / "dataset.json").read_text() == info
+    # more runs of the same settings complete it
+    manifest = generate(spec(tmp_path, runs=2), workers=1, progress=False)
+    assert list(manifest["run_id"]) == ["BB-M_0000", "BB-M_0001"]
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"duration": 0.9}, "must exceed BB-M's settling time of 1 s"),
+    ({"first_seed": -1}, "--first-seed must be a non-negative integer, got -1"),
+])
+def test_a_set_that_cannot_run_is_refused_before_any_work(tmp_path, kwargs, message):
+    out = tmp_path / "set"
+    with pytest.raises(InputError, match=message):
+        generate(DatasetSpec(out=str(out), classes=(str(HERE / "bounce_test.toml"),), runs_per_class=1,
+                             **{"duration": 1.5, **kwargs}), workers=1, progress=False)
+    assert not out.exists()
 
 
 def test_a_failing_run_is_recorded_and_the_others_complete(tmp_path):
