@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 from pathlib import Path
 
 from fmus.errors import InputError
+
+log = logging.getLogger(__name__)
+
+#: Communication steps above this [s] get a warning: the co-simulation's RMS differences from the
+#: monolithic run, measured on NORMAL, SS-H and BB-L, pass 0.3 % beyond it (README).
+COARSE_STEP = 5e-3
 
 
 def _progress_bar(total_label: str):
@@ -60,6 +67,9 @@ def _simulate(args) -> int:
             export_ssp(system, Path(args.write_ssp))
             print(f"wrote {args.write_ssp} (the system with {name} replaced)")
     settings = SolverSettings(step_size=args.step, method=args.method)
+    if args.step > COARSE_STEP:
+        log.warning("a %g ms communication step is coarse: measured against the monolithic run, the RMS "
+                    "differences grow from 0.3 %% at 5 ms to 1 %% at 10 ms and 6 %% at 20 ms (README)", args.step * 1e3)
     result = run_scenario(scenario, args.seed, args.duration, overrides, system, settings,
                           progress=_progress_bar(f"{scenario.name} seed {args.seed}"))
     # all or none: a failure leaves every file that was there as it was
@@ -236,7 +246,7 @@ def register(subparsers) -> None:
     p.add_argument("--replace", metavar="COMPONENT=FILE.fmu", help="play a component by another FMU, e.g. motor=Vendor.fmu")
     p.add_argument("--map", metavar="FILE.toml", help="with --replace: how the FMU's variables map onto the component's ports")
     p.add_argument("--write-ssp", metavar="FILE.ssp", help="with --replace: also write the resulting system as an SSP")
-    p.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3)")
+    p.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3; coarser than 5e-3 is warned about)")
     p.add_argument("--method", choices=("gauss-seidel", "jacobi"), default="gauss-seidel", help="coupling scheme")
     p.set_defaults(handler=_simulate)
     d = subparsers.add_parser(

@@ -90,3 +90,11 @@ def test_tables_of_a_run_are_written_all_or_none(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["blocker", "run.csv"]  # no temporary left
     write_tables([(df, old), (df, tmp_path / "loads.csv")])
     assert pd.read_csv(old).equals(df) and pd.read_csv(tmp_path / "loads.csv").equals(df)
+
+
+def test_a_coarse_communication_step_is_warned_about(tmp_path, caplog, bounce):
+    rc = main(["simulate", "--scenario", str(bounce), "--duration", "1.5", "--step", "0.01",
+               "--out", str(tmp_path / "run.csv")])
+    assert rc == 0
+    assert "10 ms communication step is coarse" in caplog.text
+    assert len(pd.read_csv(tmp_path / "run.csv")) == 151
