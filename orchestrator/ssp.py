@@ -280,6 +280,12 @@ def system_structure(spec: SystemSpec, fmu_sources: dict) -> tuple[bytes, dict]:
     master = ET.SubElement(ours, _q("dt:Master"), method=s.method)
     if s.output_interval is not None:
         master.set("outputInterval", _num(s.output_interval))
+    # A component played by a vendor FMU keeps our contract's names (values, records) on reading
+    # (inside dt:Master: an SSP annotation holds a single element).
+    for comp, aliases in sorted(spec.aliases.items()):
+        for name, a in sorted(aliases.items()):
+            ET.SubElement(master, _q("dt:Alias"), component=comp, name=name, vendor=a.vendor,
+                          factor=_num(a.factor), offset=_num(a.offset))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), ssv_files
 
@@ -509,6 +515,30 @@ def _settings(root: ET.Element) -> tuple[SolverSettings, float | None]:
     return SolverSettings(**kwargs), float(stop) if stop is not None else None
 
 
+def _aliases(root: ET.Element, comps: dict, ssp: Path) -> dict:
+    """Our contract names on vendor components (``dt:Alias`` in the drilltwin annotation), checked
+    against the components and their FMUs' variables."""
+    from .vendor import Linear
+
+    out: dict = {}
+    for a in root.findall(f"ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation[@type='{DRILLTWIN_ANNOTATION}']"
+                          "/dt:Master/dt:Alias", NS):
+        comp, name, vendor = a.get("component"), a.get("name"), a.get("vendor")
+        where = f"{ssp}: alias {comp}.{name}"
+        if comp not in comps:
+            raise InputError(f"{where}: no component {comp!r}{_close_names(comp or '', comps)}")
+        if not name or vendor not in comps[comp].info.variables:
+            raise InputError(f"{where}: {comps[comp].info.path.name} has no variable {vendor!r}")
+        try:
+            factor, offset = float(a.get("factor", 1.0)), float(a.get("offset", 0.0))
+        except ValueError:
+            raise InputError(f"{where}: factor and offset must be numbers") from None
+        if not (math.isfinite(factor) and math.isfinite(offset)) or factor == 0.0:
+            raise InputError(f"{where}: factor must be finite and non-zero and offset finite")
+        out.setdefault(comp, {})[name] = Linear(vendor, factor, offset)
+    return out
+
+
 def _connection(c: ET.Element, comps: dict, ssp: Path, ssd_units: dict) -> Connection:
     ends = []
     for side in ("start", "end"):
@@ -605,6 +635,7 @@ def read_ssp(path) -> SystemSpec:
         values={k: v for k, v in values.items() if v},
         settings=settings,
         stop_time=stop if stop is not None else SystemSpec.__dataclass_fields__["stop_time"].default,
+        aliases=_aliases(root, comps, path),
     )
 
 

@@ -261,6 +261,31 @@ def resolve_ports(info: FmuInfo, mapping: Mapping, component: str = "motor") -> 
     return resolved_ports, resolved_params
 
 
+def _warn_vendor_defaults(name: str, info: FmuInfo, param_maps: dict, given: dict) -> None:
+    """Say which mapped parameters run on the vendor FMU's own start values rather than the
+    built-in component's defaults (a vendor model's data is its own; set them to compare)."""
+    import logging
+
+    defaults = {p.name: p for p in _contract(name).parameters}
+    differ = []
+    for ours, m in sorted(param_maps.items()):
+        start = info.variables[m.vendor].start
+        if ours in given or ours not in defaults or start is None:
+            continue
+        try:
+            theirs = m.factor * float(start) + m.offset  # in our units
+        except (TypeError, ValueError):
+            continue
+        p = defaults[ours]
+        if not math.isclose(theirs, p.default, rel_tol=1e-9, abs_tol=1e-12):
+            unit = "" if p.unit == "1" else f" {p.unit}"
+            differ.append(f"{ours} {theirs:g} (built-in {p.default:g}){unit}")
+    if differ:
+        logging.getLogger(__name__).warning(
+            "%s: %s runs on its own start values for %s; give --set %s.NAME=VALUE to run it with the built-in "
+            "%s's values", name, info.path.name, ", ".join(differ), name, name)
+
+
 def replace_component(spec, name: str, fmu: Path, mapping: Mapping):
     """The system ``spec`` with component ``name`` played by the vendor's ``fmu`` through ``mapping``.
 
@@ -322,6 +347,7 @@ def replace_component(spec, name: str, fmu: Path, mapping: Mapping):
             raise InputError(f"{name}.{key} = {value} has no counterpart in {fmu.name}: map it in {mapping.source} "
                              "or leave it unset")
         values[m.vendor] = m.to_vendor(float(value))
+    _warn_vendor_defaults(name, info, param_maps, spec.values.get(name, {}))
     return replace(spec, components={**spec.components, name: fmu}, connections=tuple(connections),
                    values={**spec.values, name: values},
                    aliases={**spec.aliases, name: {**port_maps, **param_maps}})

@@ -198,10 +198,11 @@ def test_replacing_a_replaced_motor_is_refused(system_12v, vendor_dir, map_file)
         replace_component(once, "motor", fmu, read_map(map_file))
 
 
-def test_parameters_reach_the_vendor_motor(system, vendor_dir, map_file, builtin_means):
+def test_parameters_reach_the_vendor_motor(system, vendor_dir, map_file, builtin_means, caplog):
     """Without our parameters the vendor motor runs on its own defaults (k ratio 1.6 V.s/rad, not
-    1.0): the 2 % agreement above is the parameter mapping's doing."""
+    1.0), and says so: the 2 % agreement above is the parameter mapping's doing."""
     spec = vendor_system(system, vendor_dir, map_file, kind="cs")
+    assert "runs on its own start values for" in caplog.text and "R 1 (built-in 2.5) Ohm" in caplog.text
     assert spec.values["motor"] == {"U_supply": 12.0}
     speed, _, _ = run(spec)
     assert speed < 0.8 * builtin_means[0]
@@ -214,11 +215,12 @@ def test_replaced_system_round_trips_through_ssp(system_12v, vendor_dir, map_fil
     spec = vendor_system(system_12v, vendor_dir, map_file, kind="cs")
     back = read_ssp(export_ssp(spec, tmp_path / "vendor.ssp"))
     assert back.values["motor"] == pytest.approx(spec.values["motor"])
+    assert back.aliases == spec.aliases  # our names (v, i, R, ...) still reach the vendor's variables
     runs = []
     for s in (spec, back):
         with s.master() as m:
-            runs.append(m.run(1.5, s.values, record=[SPEED, ("motor", "I_armature")]))
-    for key in (SPEED, ("motor", "I_armature")):
+            runs.append(m.run(1.5, s.values, record=[SPEED, ("motor", "I_armature"), CURRENT]))
+    for key in (SPEED, ("motor", "I_armature"), CURRENT):
         np.testing.assert_allclose(runs[1][key], runs[0][key], rtol=1e-9, atol=1e-12)
 
 
@@ -239,4 +241,8 @@ def test_simulate_replace_cli_runs_the_vendor_motor_and_writes_its_ssp(vendor_di
     assert a["motor_current"].iloc[1000:].mean() == pytest.approx(b["motor_current"].iloc[1000:].mean(), rel=0.02)
     assert a["rotary_speed"].iloc[1000:].mean() == pytest.approx(b["rotary_speed"].iloc[1000:].mean(), rel=0.02)
     assert Path(read_ssp(ssp).components["motor"]).name.startswith("VendorMotor")
+    # the SSP it wrote runs the same system again, with the scenario's motor.v and our names
+    again = tmp_path / "again.csv"
+    assert main(args + same + ["--system", str(ssp), "--out", str(again)]) == 0
+    pd.testing.assert_frame_equal(pd.read_csv(again), a)
     assert main(args + ["--replace", f"motor={fmu}", "--out", str(out)]) == 2  # --map missing
