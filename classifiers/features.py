@@ -116,6 +116,8 @@ def frame_features(df: pd.DataFrame, settings: FrameSettings) -> np.ndarray:
     fs = sample_rate(df)
     n = settings.samples_per_frame(fs)
     n_frames = len(df) // n
+    if n_frames == 0:
+        return np.empty((0, len(FEATURE_NAMES)))
     units = {s.name: s.unit for s in MEASUREMENTS}
     speed = df["rotary_speed"].to_numpy(dtype=float)[: n_frames * n]
     columns = []

@@ -43,6 +43,10 @@ from tqdm import tqdm
 
 from fmus.errors import InputError
 
+
+class TooShort(InputError):
+    """A measurement shorter than one window: a complete file is refused, a growing one waited for."""
+
 from classifiers import calibration
 from classifiers.baseline import baseline_proba, fit_baseline, window_summary
 from classifiers.daq import DAQSettings, acquire
@@ -674,10 +678,10 @@ class HMMBank:
             raise InputError(f"{source}: {exc}") from exc
         if window_frames is None:
             window_frames = hop_frames = max(1, len(frames))
-        windows = self._windows_of(table, frames, settings, window_frames, hop_frames)
-        if len(windows.starts) == 0 or len(frames) < 2:
+        windows = self._windows_of(table, frames, settings, window_frames, hop_frames) if len(frames) else None
+        if windows is None or len(windows.starts) == 0 or len(frames) < 2:
             duration = float(table["time"].iloc[-1] - table["time"].iloc[0])
-            raise InputError(f"{source}: {duration:.4g} s of data is shorter than one {window_frames * self.frame_s:.4g} s window")
+            raise TooShort(f"{source}: {duration:.4g} s of data is shorter than one {window_frames * self.frame_s:.4g} s window")
         return self._classify_windows(table, windows)
 
     def _classify_windows(self, table: pd.DataFrame, windows: _Windows) -> Classification:

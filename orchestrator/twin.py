@@ -20,6 +20,7 @@ import hashlib
 import io
 import json
 import logging
+import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -172,6 +173,9 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
     if condition == UNKNOWN:
         report["statement"] = (f"{100 * unknown:.0f} % of the windows are out of distribution (sensor fault or a "
                                "condition never trained): no prognosis is made rather than a guess.")
+        # the loads and life field a previous run left in this folder are not this report's
+        (out / "loads.csv").unlink(missing_ok=True)
+        shutil.rmtree(out / "fatigue", ignore_errors=True)
     else:
         plausible = [c for c, p in sorted(posterior.items(), key=lambda kv: -kv[1]) if p >= settings.min_posterior]
         lives, details = {}, {}
@@ -202,7 +206,7 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
     """
     import time as clock
 
-    from classifiers.hmm_bank import HMMBank
+    from classifiers.hmm_bank import HMMBank, TooShort
 
     bank = HMMBank.load(Path(model_dir))
     path = Path(input_path)
@@ -214,8 +218,8 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
             t_end = float(rows[TIME.name].iloc[-1])
             try:
                 result = bank.classify_frame(rows, settings.window_s, settings.hop_s, source=str(path))
-            except InputError:
-                result = None  # not yet one window long
+            except TooShort:
+                result = None  # not yet one window long; any other fault of the rows is the user's error
             if result is not None and len(result.labels) and result.end_s[-1] > last_end:
                 last_end = float(result.end_s[-1])
                 label = result.labels[-1]
@@ -235,6 +239,11 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
                     write_json({"changes": changes, "input": str(path), "rows": last_rows, "t_end": t_end},
                                Path(out_dir) / "follow.json")
         elif max_idle_s is not None and clock.monotonic() - idle_since > max_idle_s:
+            if not path.exists():
+                raise InputError(f"{path}: no such file (waited {max_idle_s:g} s for it)")
+            if last_end < 0:
+                echo(f"{path}: {last_rows} rows, not one complete window yet; stopped after {max_idle_s:g} s "
+                     "without new rows")
             return changes
         clock.sleep(poll_s)
 

@@ -99,11 +99,16 @@ def test_out_of_distribution_measurement_stops_the_prognosis(trained, measuremen
     bad = tmp_path / "flat.csv"
     flat.to_csv(bad, index=False)
     out = tmp_path / "flat_report"
+    # a previous report in the same folder left its loads and life field
+    (out / "fatigue").mkdir(parents=True)
+    (out / "loads.csv").write_text("time,Fx\n0,1\n")
+    (out / "fatigue" / "life.vtu").write_text("old")
     assert main(["twin", "--input", str(bad), "--model", str(model), "--out", str(out), "--window", "4"]) == 0
     rep = json.loads((out / "report.json").read_text())
     assert rep["condition"] == "UNKNOWN" and rep["prognosis"] is None
     assert "no prognosis" in rep["statement"]
     assert (out / "report.html").exists()
+    assert not (out / "loads.csv").exists() and not (out / "fatigue").exists()  # not this report's
 
 
 @pytest.mark.parametrize("mutate,message", [
@@ -117,6 +122,30 @@ def test_bad_input_gives_exit_code_2_and_one_line(trained, measurement, tmp_path
     rc = main(["twin", "--input", str(bad), "--model", str(model), "--out", str(tmp_path / "r")])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and message in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("mutate,message", [
+    (lambda df: df.drop(columns=["motor_current"]), "motor_current"),
+    (lambda df: df.assign(rotary_speed=np.where(df.index == 50, np.nan, df["rotary_speed"])), "rotary_speed"),
+    (lambda df: df.iloc[::-1], "time"),
+])
+def test_follow_refuses_a_bad_file_rather_than_waiting_for_it(trained, measurement, tmp_path, capsys, mutate,
+                                                             message):
+    _, model = trained
+    bad = tmp_path / "bad.csv"
+    mutate(pd.read_csv(measurement)).to_csv(bad, index=False)
+    rc = main(["twin", "--follow", str(bad), "--model", str(model), "--out", str(tmp_path / "r"),
+               "--max-idle", "1"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and message in err and len(err.splitlines()) == 1
+
+
+def test_follow_of_a_file_that_never_appears_is_an_error(trained, tmp_path, capsys):
+    _, model = trained
+    rc = main(["twin", "--follow", str(tmp_path / "never.csv"), "--model", str(model), "--out", str(tmp_path / "r"),
+               "--max-idle", "0.5"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "never.csv: no such file (waited 0.5 s for it)" in err
 
 
 def test_model_for_another_signal_set_is_rejected(trained, measurement, tmp_path, capsys):
