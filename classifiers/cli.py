@@ -90,9 +90,11 @@ def train_command(args: argparse.Namespace) -> int:
     from classifiers.hmm_bank import HMMBank
     from classifiers.measurements import drop_settle, read_manifest, read_measurements
     from classifiers.plots import plot_training_curves
+    from fmus.files import check_output_dir
 
     started = time.perf_counter()
     runs = read_manifest(args.data)
+    check_output_dir(args.out)  # before the training, not after it
     # Each run's start-up transient (its scenario's settle time) is left out, as in evaluation.
     tables = [drop_settle(read_measurements(r.path), r.settle)
               for r in tqdm(list(runs.itertuples()), desc="reading", unit="run", disable=None)]
@@ -176,9 +178,11 @@ def evaluate_command(args: argparse.Namespace) -> int:
     from classifiers.hmm_bank import HMMBank
     from classifiers.measurements import read_manifest
     from classifiers.plots import plot_confusion
+    from fmus.files import check_output_dir
 
     bank = HMMBank.load(args.model)
     runs = read_manifest(args.data)
+    check_output_dir(args.out)
     report = evaluate_bank(bank, runs, window_s=args.window, hop_s=args.hop, seed=args.seed,
                            progress=sys.stderr.isatty())
     args.out.mkdir(parents=True, exist_ok=True)

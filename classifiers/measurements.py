@@ -98,15 +98,15 @@ def check_measurements(df: pd.DataFrame, source: str = "input") -> pd.DataFrame:
         bad = ~np.isfinite(col)
         if bad.any():
             i = int(np.argmax(bad))
-            raise InputError(f"{source}: column {name!r} {_row_name(source, i)}: value {df[name].iloc[i]!r} is not a finite number")
+            raise InputError(f"{source}: column {name!r} {_row_name(source, i)}: value {float(df[name].iloc[i])!r} is not a finite number")
         values[name] = col
     time = values[TIME.name]
     step = np.diff(time)
     if (step <= 0).any():
         i = int(np.argmax(step <= 0)) + 1
         raise InputError(
-            f"{source}: column 'time' {_row_name(source, i)}: time {time[i]!r} does not increase "
-            f"(previous {time[i - 1]!r})"
+            f"{source}: column 'time' {_row_name(source, i)}: time {float(time[i])!r} does not increase "
+            f"(previous {float(time[i - 1])!r})"
         )
     h = float(np.median(step))
     deviation = np.abs(step - h) / h
@@ -195,6 +195,9 @@ def read_manifest(directory: Path) -> pd.DataFrame:
         No manifest, a missing column, an unknown label, a missing run file, no usable run.
     """
     directory = Path(directory)
+    if not directory.is_dir():
+        raise InputError(f"{directory}: {'is a file, not' if directory.exists() else 'no such'} training-set folder "
+                         "(a folder from `drilltwin dataset`)")
     manifest_path = directory / "manifest.csv"
     manifest = read_table(manifest_path)
     for name in MANIFEST_COLUMNS:

@@ -135,7 +135,8 @@ def load_bank(path: Path) -> HMMBank:
         file), features or channels this version does not compute, arrays of the wrong shape.
     """
     json_path = path / JSON_NAME
-    _require(path.is_dir(), f"{path}: model directory not found")
+    _require(path.is_dir(), f"{path}: " + ("is a file, not a model directory (a folder from `drilltwin train`)"
+                                           if path.exists() else "model directory not found"))
     _require(json_path.is_file(), f"{path}: no {JSON_NAME}; not a drilltwin model directory")
     try:
         document = json.loads(json_path.read_text())

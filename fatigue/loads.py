@@ -42,10 +42,10 @@ def validate_history(time, loads) -> tuple[np.ndarray, np.ndarray]:
     step = np.diff(t)
     if np.any(step == 0):
         row = int(np.flatnonzero(step == 0)[0]) + 1
-        raise InputError(f"load history has a duplicate time {t[row]!r} s at row {row}")
+        raise InputError(f"load history has a duplicate time {float(t[row])!r} s at row {row}")
     if np.any(step < 0):
         row = int(np.flatnonzero(step < 0)[0]) + 1
-        raise InputError(f"load history time is not sorted: {t[row]!r} s at row {row} follows {t[row - 1]!r} s")
+        raise InputError(f"load history time is not sorted: {float(t[row])!r} s at row {row} follows {float(t[row - 1])!r} s")
     return t, np.ascontiguousarray(x)
 
 

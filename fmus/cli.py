@@ -8,7 +8,10 @@ from pathlib import Path
 def _build(args) -> int:
     from fmus.build import build_fmus
 
+    from fmus.files import check_output_dir
+
     names = tuple(args.only) if args.only else ("Motor", "FlexibleCoupling", "Drillstring")
+    check_output_dir(args.out)
     built = build_fmus(Path(args.out), names)
     if args.validate:
         from fmpy.validation import validate_fmu
@@ -27,9 +30,11 @@ def _build(args) -> int:
 
 
 def _container(args) -> int:
+    from fmus.files import check_output_file
     from orchestrator.container import export_container
     from orchestrator.ssp import load_system
 
+    check_output_file(args.out, (".fmu",))
     print(export_container(load_system(args.system), Path(args.out)))
     return 0
 

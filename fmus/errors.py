@@ -21,3 +21,8 @@ class SimulationError(DrillTwinError):
     """A simulation failed: an FMU returned an error, the state diverged."""
 
     exit_code = 3
+
+
+def a_or_an(word: str) -> str:
+    """``word`` with its indefinite article, for messages: "an input", "a parameter"."""
+    return f"{'an' if word[:1].lower() in 'aeiou' else 'a'} {word}"

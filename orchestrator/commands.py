@@ -54,6 +54,10 @@ def _simulate(args) -> int:
     system = load_system(args.system)
     if bool(args.replace) != bool(args.map):
         raise InputError("--replace COMPONENT=FILE.fmu and --map FILE.toml go together")
+    if args.write_ssp:
+        from fmus.files import check_output_file
+
+        check_output_file(args.write_ssp, (".ssp",))
     if args.replace:
         from .vendor import read_map, replace_component
 
@@ -112,8 +116,11 @@ def _emulate(args) -> int:
 def _twin(args) -> int:
     from .twin import TwinSettings, follow, run_twin
 
+    from fmus.files import check_output_dir
+
     if bool(args.input) == bool(args.follow):
         raise InputError("give --input FILE, or --follow FILE for a file that is still being written")
+    check_output_dir(args.out)
     settings = TwinSettings(window_s=args.window, hop_s=args.hop, duration=args.sim_duration, seed=args.seed,
                             geometry=args.geometry, material=args.material)
     if args.follow:
@@ -141,7 +148,9 @@ def _demo(args) -> int:
     from .system import builtin_fmu_dir
     from .twin import TwinSettings, run_twin
 
-    out = Path(args.out)
+    from fmus.files import check_output_dir
+
+    out = check_output_dir(args.out)
     t0 = time.monotonic()
 
     def step(text):
@@ -208,9 +217,13 @@ def _dataset(args) -> int:
         raise InputError("give --workers or --scheduler, not both")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
+    from fmus.files import check_output_dir
+
     classes = tuple(args.classes) if args.classes else tuple(library())
     if not classes:
         raise InputError("the scenario library is empty")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        check_output_dir(args.out)  # one line naming it (the folder itself is made once the set is checked)
     spec = DatasetSpec(out=str(Path(args.out).resolve()), classes=classes, runs_per_class=args.runs_per_class,
                        duration=args.duration, first_seed=args.first_seed, file_format=args.format,
                        loads=args.loads, model_variation=args.model_variation, emulate=args.emulate,

@@ -16,21 +16,10 @@ def _tmp(path: Path) -> Path:
 
 
 def check_writable(path) -> Path:
-    """Refuse, before any work, an output ``path`` that cannot be written: a folder, or a file in a
-    folder that cannot be made or written to (probed with the temporary file it will be written as)."""
-    path = Path(path)
-    if path.suffix not in (".csv", ".parquet"):
-        raise InputError(f"{path}: output must end in .csv or .parquet")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not a file")
-    tmp = _tmp(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.touch()
-        tmp.unlink()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot be written ({exc.strerror or exc})") from None
-    return path
+    """Refuse, before any work, a table ``path`` that cannot be written (:func:`fmus.files.check_output_file`)."""
+    from fmus.files import check_output_file
+
+    return check_output_file(path, (".csv", ".parquet"))
 
 
 def _write_tmp(df: pd.DataFrame, path: Path, metadata: dict | None) -> Path:

@@ -17,7 +17,7 @@ from graphlib import CycleError, TopologicalSorter
 
 import numpy as np
 
-from fmus.errors import InputError, SimulationError
+from fmus.errors import InputError, SimulationError, a_or_an
 
 from .fmu import FmuInfo
 
@@ -425,7 +425,7 @@ class Master:
                 if v is None:
                     fmus[comp].vr(var)
                 if v.causality != want:
-                    raise InputError(f"connection names {comp}.{var}, which is a {v.causality}, not an {want}")
+                    raise InputError(f"connection names {comp}.{var}, which is {a_or_an(v.causality)}, not an {want}")
         self.order = self._step_order()
         self.messages = _Messages()
         self.slaves: dict[str, Slave] = {}

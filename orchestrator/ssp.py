@@ -29,7 +29,7 @@ from pathlib import Path, PurePosixPath
 from urllib.parse import unquote
 from xml.etree import ElementTree as ET
 
-from fmus.errors import InputError
+from fmus.errors import InputError, a_or_an
 from fmus.physics import units as unit_table
 
 from .fmu import FmuInfo, _close_names, cache_root, check_archive, extract_once, file_sha256, load_fmu
@@ -180,7 +180,7 @@ def _parameter_set(comp: str, info: FmuInfo, values: dict) -> tuple[bytes, dict]
     for name, value in chosen.items():
         v = variables[name]
         if not _settable(v):
-            raise InputError(f"{comp}.{name} is a {v.causality} {v.variability or ''} variable: a parameter set cannot give it a value")
+            raise InputError(f"{comp}.{name} is {a_or_an(v.causality)} {v.variability or ''} variable: a parameter set cannot give it a value")
         p = ET.SubElement(params, _q("ssv:Parameter"), name=name)
         unit = _variable_unit(v) if v.type == "Real" else None
         if unit:
@@ -425,7 +425,7 @@ def _component(el: ET.Element, folder: Path, ssp: Path, ssd_units: dict) -> _Com
             raise InputError(f"{where}: the FMU {Path(source).name} has no such variable{_close_names(cname, variables)}")
         v = variables[cname]
         if kind in ("input", "output") and v.causality != kind:
-            raise InputError(f"{where}: declared {kind} but the FMU's variable is a {v.causality}")
+            raise InputError(f"{where}: declared {kind} but the FMU's variable is {a_or_an(v.causality)}")
         real = c.find("ssc:Real", NS)
         unit = real.get("unit") if real is not None else None
         if unit is not None:

@@ -6,8 +6,11 @@ from pathlib import Path
 
 
 def _export(args) -> int:
+    from fmus.files import check_output_file
+
     from .ssp import export_ssp, load_system
 
+    check_output_file(args.out, (".ssp",))
     path = export_ssp(load_system(args.system), Path(args.out))
     print(path)
     return 0

@@ -46,7 +46,7 @@ import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from fmus.errors import InputError
+from fmus.errors import InputError, a_or_an
 from fmus.physics import ports
 from fmus.physics.units import BASE, DERIVED, UNITS
 
@@ -192,7 +192,7 @@ def _resolve(entry: MapEntry, want_unit: str, want_causality: str, info: FmuInfo
 
         raise InputError(f"{where}: {info.path.name} has no variable {entry.name!r}{_close_names(entry.name, info.variables)}")
     if variable.causality != want_causality:
-        raise InputError(f"{where}: {info.path.name}'s {entry.name!r} is a {variable.causality}, not a {want_causality}")
+        raise InputError(f"{where}: {info.path.name}'s {entry.name!r} is {a_or_an(variable.causality)}, not a {want_causality}")
     if variable.type != "Real":
         raise InputError(f"{where}: {info.path.name}'s {entry.name!r} is {variable.type}, not Real")
     declared = _declared_unit(variable)

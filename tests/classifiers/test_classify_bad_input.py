@@ -48,13 +48,15 @@ def test_non_finite_value(capsys, model_dir, run, tmp_path, bad):
     run.loc[1234, "axial_acceleration"] = bad
     code, _, err = _classify(capsys, model_dir, run, tmp_path / "m.csv")
     # Data row 1234 is line 1236 of the CSV (header on line 1).
-    _assert_one_line_error(code, err, "'axial_acceleration'", "line 1236", "not a finite number")
+    _assert_one_line_error(code, err, "'axial_acceleration'", "line 1236", f"value {float(bad)!r} is not a finite number")
+    assert "np.float64" not in err
 
 
 def test_non_monotonic_time(capsys, model_dir, run, tmp_path):
     run.loc[500, "time"] = run.loc[498, "time"]
     code, _, err = _classify(capsys, model_dir, run, tmp_path / "m.csv")
     _assert_one_line_error(code, err, "'time'", "line 502", "does not increase")
+    assert "np.float64" not in err
 
 
 def test_irregular_sampling_beyond_tolerance(capsys, model_dir, run, tmp_path):
@@ -77,6 +79,24 @@ def test_too_short_for_one_window(capsys, model_dir, run, tmp_path):
     _assert_one_line_error(code, err, "shorter than one 20 s window")
 
 
+def test_shorter_than_one_frame_is_the_same_one_line_without_numpy_warnings(capsys, model_dir, run, tmp_path):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a divide-by-zero on no frames used to warn before the error
+        code, _, err = _classify(capsys, model_dir, run.iloc[:200], tmp_path / "m.csv")
+    _assert_one_line_error(code, err, "shorter than one 20 s window")
+
+
+def test_model_and_data_paths_of_the_wrong_kind(capsys, model_dir, run, tmp_path):
+    run.to_csv(tmp_path / "m.csv", index=False)
+    code, _, err = _run(capsys, ["classify", "--model", str(tmp_path / "m.csv"), "--input", str(tmp_path / "m.csv")])
+    _assert_one_line_error(code, err, "m.csv: is a file, not a model directory")
+    code, _, err = _run(capsys, ["train", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "model")])
+    _assert_one_line_error(code, err, "none: no such training-set folder")
+    assert not (tmp_path / "model").exists()
+
+
 def test_window_shorter_than_a_frame(capsys, model_dir, run, tmp_path):
     code, _, err = _classify(capsys, model_dir, run, tmp_path / "m.csv", ["--window", "0.1"])
     _assert_one_line_error(code, err, "window of 0.1 s")
@@ -86,6 +106,14 @@ def test_train_on_bad_manifest(capsys, tmp_path):
     (tmp_path / "manifest.csv").write_text("run_id,scenario,seed,status,label,file\n")
     code, _, err = _run(capsys, ["train", "--data", str(tmp_path), "--out", str(tmp_path / "m")])
     _assert_one_line_error(code, err, "missing column 'label_ok'")
+
+
+def test_train_into_a_file_is_refused_before_training(capsys, train_dir, tmp_path):
+    model = tmp_path / "model"
+    model.write_text("precious\n")
+    code, _, err = _run(capsys, ["train", "--data", str(train_dir), "--out", str(model)])
+    _assert_one_line_error(code, err, "model: is a file, not a folder")
+    assert model.read_text() == "precious\n"
 
 
 def test_train_on_bad_run_file(capsys, train_dir, tmp_path):

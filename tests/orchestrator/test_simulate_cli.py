@@ -98,3 +98,24 @@ def test_a_coarse_communication_step_is_warned_about(tmp_path, caplog, bounce):
     assert rc == 0
     assert "10 ms communication step is coarse" in caplog.text
     assert len(pd.read_csv(tmp_path / "run.csv")) == 151
+
+
+@pytest.mark.parametrize("args,message", [
+    (["fmus", "build", "--out", "afile"], "afile: is a file, not a folder"),
+    (["fmus", "container", "--out", "afolder.fmu"], "afolder.fmu: is a folder, not a file"),
+    (["fmus", "container", "--out", "system.zip"], "system.zip: output must end in .fmu"),
+    (["ssp", "export", "--out", "afolder.ssp"], "afolder.ssp: is a folder, not a file"),
+    (["ssp", "export", "--out", "afile/system.ssp"], "afile/system.ssp: cannot be written"),
+    (["dataset", "--out", "afile", "--runs-per-class", "1", "--duration", "3"], "afile: is a file, not a folder"),
+    (["twin", "--input", "m.csv", "--model", "model", "--out", "afile"], "afile: is a file, not a folder"),
+])
+def test_an_output_of_the_wrong_kind_is_refused_before_any_work(tmp_path, capsys, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("precious\n")
+    (tmp_path / "afolder.fmu").mkdir()
+    (tmp_path / "afolder.ssp").mkdir()
+    rc = main(args)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and message in err and len(err.splitlines()) == 1, err
+    assert (tmp_path / "afile").read_text() == "precious\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "afolder.fmu", "afolder.ssp"]

@@ -175,7 +175,7 @@ def bad_map(map_file, old, new):
     ('unit = "rpm"', 'unit = "rad/s"', "unit 'rad/s'.*declares 'omega_rpm' in 'rpm'"),
     ('i = "I_armature"', 'i = { name = "I_armature", unit = "rpm" }', "unit 'rpm'.*declares 'I_armature' in 'A'"),
     ('R = "Ra"', 'R = "Rarm"', "parameter 'R'.*no variable 'Rarm'"),
-    ('R = "Ra"', 'R = "U_supply"', "'U_supply' is a input, not a parameter"),
+    ('R = "Ra"', 'R = "U_supply"', "'U_supply' is an input, not a parameter"),
     ('i = "I_armature"', 'i = "I_armature"\nomega = "omega_rpm"', "'omega' is no port of the motor contract"),
     ("sign = -1", "sign = 2", "sign must be 1 or -1"),
 ])
