@@ -30,6 +30,12 @@ SURFACE = {
 SUPPLY_VOLTAGE = ("supply_voltage", ("motor", "v"))
 
 
+def inner_platforms(unzipdir: Path) -> set:
+    """The platforms (``linux64``, ``win64``, ...) an extracted FMU has a binary folder for."""
+    binaries = Path(unzipdir) / "binaries"
+    return {p.name for p in binaries.iterdir() if p.is_dir() and any(p.iterdir())} if binaries.is_dir() else set()
+
+
 def export_container(spec: SystemSpec, path) -> Path:
     """Write ``spec`` as one FMI 2.0 co-simulation FMU at ``path`` (atomically).
 
@@ -132,14 +138,24 @@ def export_container(spec: SystemSpec, path) -> Path:
         unzipdir.mkdir()
         create_container_fmu(config, unzipdir, tmp / "container.zip")
         # fmpy zips the folder it is writing the zip into (a stray Container.zip entry): re-zip the
-        # tree, then rename into place.
+        # tree, then rename into place. The container's own library comes for every platform fmpy
+        # ships; only those every inner FMU has a binary for are kept, so it claims no platform it
+        # cannot run on.
+        platforms = set.intersection(*(inner_platforms(info.unzipdir) for info in infos.values()))
+        if not platforms:
+            raise InputError("the components have no platform in common: "
+                             + "; ".join(f"{n}: {', '.join(sorted(inner_platforms(i.unzipdir))) or 'none'}"
+                                         for n, i in infos.items()))
         path.parent.mkdir(parents=True, exist_ok=True)
         part = path.with_name(f".{path.name}.part{os.getpid()}")
         try:
             with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
                 for f in sorted(unzipdir.rglob("*")):
+                    rel = f.relative_to(unzipdir)
+                    if rel.parts[0] == "binaries" and len(rel.parts) > 2 and rel.parts[1] not in platforms:
+                        continue
                     if f.is_file() and f.name != "Container.zip":
-                        z.write(f, f.relative_to(unzipdir).as_posix())
+                        z.write(f, rel.as_posix())
             part.replace(path)
         finally:
             part.unlink(missing_ok=True)

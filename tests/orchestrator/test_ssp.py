@@ -155,8 +155,16 @@ def test_container_fmu_matches_our_master(spec, master_runs, tmp_path):
 
     from orchestrator.container import export_container
 
+    from orchestrator.container import inner_platforms
+    from orchestrator.fmu import load_fmu
+
     fmu = export_container(spec, tmp_path / "DrillTwinSystem.fmu")
     assert validate_fmu(str(fmu)) == []
+    # it claims only the platforms every inner FMU has a binary for (fmpy's own come for three)
+    with zipfile.ZipFile(fmu) as z:
+        claimed = {n.split("/")[1] for n in z.namelist() if n.startswith("binaries/") and n.count("/") >= 2}
+    common = set.intersection(*(inner_platforms(load_fmu(p).unzipdir) for p in spec.components.values()))
+    assert claimed == common and "linux64" in claimed
     result = simulate_fmu(str(fmu), stop_time=DURATION, step_size=1e-3, output_interval=1e-3,
                           output=list(CONTAINER_NAMES))
     ours = master_runs["gauss-seidel"]
