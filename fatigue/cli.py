@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 
 from fatigue.options import CRITERIA, PROJECTIONS
@@ -29,6 +30,9 @@ def register(subparsers) -> None:
                    help="critical-plane criterion (Code_Aster names; default %(default)s)")
     p.add_argument("--projection", choices=PROJECTIONS, default="UN_AXE",
                    help="shear-amplitude projection on the plane (default %(default)s)")
+    p.add_argument("--skip", type=float, default=0.0, metavar="S",
+                   help="seconds at the start of the history left out, e.g. 2 for the start-up from rest of a "
+                        "`drilltwin simulate` run (the twin leaves out its scenario's settling time; default 0)")
     p.add_argument("--delta-osci", type=float, default=0.0, help="peak filter threshold DELTA_OSCI (Pa)")
     speed = p.add_mutually_exclusive_group()
     speed.add_argument("--rotary-speed", type=float, help="rotary speed in rad/s (default 100 rpm)")
@@ -55,6 +59,14 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a directory")
     time, loads = read_loads(args.loads)
+    if not (args.skip >= 0 and math.isfinite(args.skip)):
+        raise InputError(f"--skip must be a non-negative number of seconds, got {args.skip}")
+    if args.skip:
+        keep = time >= time[0] + args.skip
+        if keep.sum() < 2:
+            raise InputError(f"--skip {args.skip:g} s leaves no load history of {args.loads} "
+                             f"({time[-1] - time[0]:.4g} s long)")
+        time, loads = time[keep], loads[keep]
     geometry, mesh_settings = load_joint(args.geometry)
     material = load_material(args.material)
     if args.rotary_speed is not None:
@@ -70,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
                           projection=args.projection, delta_osci=args.delta_osci, rotary_speed=speed,
                           cache_dir=args.cache_dir, screening=not args.no_screening,
                           progress=not args.quiet and sys.stderr.isatty())  # bars for people, not for logs
-    metadata = {**run_.metadata(), "loads_file": str(args.loads), "rotary_speed_source": speed_source}
+    metadata = {**run_.metadata(), "loads_file": str(args.loads), "rotary_speed_source": speed_source,
+                "skipped_s": args.skip}
     write_outputs(out, run_.model, run_.prognosis, time, loads, metadata)
     p = run_.prognosis
     k = p.critical_index

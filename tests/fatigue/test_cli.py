@@ -68,6 +68,17 @@ def test_end_to_end_run_writes_consistent_outputs(workdir):
     assert not list(out.glob(".fatigue-*"))
 
 
+def test_skip_leaves_the_start_of_the_history_out(workdir, capsys):
+    assert run(workdir, "--material", MUD, "--rotary-speed", "5.0", "--skip", "0.5", out="skipped") == 0
+    summary = json.loads((workdir / "skipped" / "summary.json").read_text())
+    life = summary["minimum_life"]
+    # the block is now the last 0.5 s: life in seconds = blocks x 0.5 s
+    assert life["seconds"] == pytest.approx(life["load_blocks"] * 0.5, rel=1e-6)
+    assert summary["skipped_s"] == 0.5
+    assert run(workdir, "--skip", "5", out="skipped") == 2
+    assert "--skip 5 s leaves no load history" in capsys.readouterr().err
+
+
 def test_apparatus_loads_below_the_knee_give_a_long_finite_life(workdir):
     # Every cycle of the lab loads lies below the apparatus steel's (estimated) endurance limit;
     # Haibach's second slope k2 = 2k - 1 below it makes them damaging, very little.
