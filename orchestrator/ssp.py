@@ -415,7 +415,11 @@ def _component(el: ET.Element, folder: Path, ssp: Path, ssd_units: dict) -> _Com
     fmu_type = el.get("type", "application/x-fmu-sharedlibrary")
     if fmu_type != "application/x-fmu-sharedlibrary":
         raise InputError(f"{ssp}: {what}: type {fmu_type!r} is not supported (FMUs only)")
-    info = load_fmu(_inside(folder, source, what, ssp))
+    fmu = _inside(folder, source, what, ssp)
+    try:
+        info = load_fmu(fmu)
+    except InputError as exc:  # name the user's archive and the entry, not the extraction folder
+        raise InputError(f"{ssp}: {what}: {str(exc).replace(str(fmu), source)}") from None
     comp = _Component(name, info, {}, {**_fmu_units(info), **ssd_units})
     variables = info.variables
     for c in el.findall("ssd:Connectors/ssd:Connector", NS):

@@ -334,6 +334,18 @@ def test_zip_slip_and_non_zip_archives_are_rejected(hand_fmus, tmp_path, monkeyp
         read_ssp(no_ssd)
 
 
+def test_a_broken_fmu_inside_an_ssp_is_named_by_the_archive_and_its_entry(hand_fmus, tmp_path, monkeypatch):
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("DRILLTWIN_CACHE", str(cache))
+    fmus = {"resources/FlexibleCoupling.fmu": hand_fmus["resources/FlexibleCoupling.fmu"]}
+    path = write_ssp(tmp_path / "user.ssp", hand_ssd(), fmus, {"resources/Motor.fmu": b"not an FMU"})
+    with pytest.raises(InputError) as err:
+        read_ssp(path)
+    message = str(err.value)
+    assert message.startswith(f"{path}: component 'm': resources/Motor.fmu: ") and "not a zip" in message, message
+    assert str(cache) not in message  # the extraction folder is ours, not the user's
+
+
 def test_cli_exports_a_valid_archive_and_reports_bad_input(tmp_path, capsys):
     from fmpy.ssp.ssd import read_ssd
 
