@@ -55,26 +55,6 @@ def motor_derivatives(i, w, v, tau, R, L, k, J, b, ratio, eta):
     return di, dw
 
 
-@njit
-def motor_advance(x, v, tau, h, n_sub, R, L, k, J, b, ratio, eta):
-    """Advance the state ``x`` = [i, w, phi] in place by ``n_sub`` RK4 steps of ``h`` [s],
-    with supply voltage ``v`` [V] and flange torque ``tau`` [N.m] held constant."""
-    i = x[0]
-    w = x[1]
-    phi = x[2]
-    for _ in range(n_sub):
-        k1i, k1w = motor_derivatives(i, w, v, tau, R, L, k, J, b, ratio, eta)
-        k2i, k2w = motor_derivatives(i + 0.5 * h * k1i, w + 0.5 * h * k1w, v, tau, R, L, k, J, b, ratio, eta)
-        k3i, k3w = motor_derivatives(i + 0.5 * h * k2i, w + 0.5 * h * k2w, v, tau, R, L, k, J, b, ratio, eta)
-        k4i, k4w = motor_derivatives(i + h * k3i, w + h * k3w, v, tau, R, L, k, J, b, ratio, eta)
-        phi += h / 6.0 * (w + 2.0 * (w + 0.5 * h * k1w) + 2.0 * (w + 0.5 * h * k2w) + (w + h * k3w))
-        i += h / 6.0 * (k1i + 2.0 * k2i + 2.0 * k3i + k4i)
-        w += h / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
-    x[0] = i
-    x[1] = w
-    x[2] = phi
-
-
 @njit(inline="always")
 def _load_torque(tau0, k_c, c_c, w_load, a_load, s, phi, phi0, w, w0):
     """The load's expansion at time ``s`` into the step (see the module docstring)."""
@@ -121,6 +101,14 @@ def motor_advance_coupled(x, v, tau0, k_c, c_c, w_load, a_load, h, n_sub, R, L, 
     x[0] = i
     x[1] = w
     x[2] = phi
+
+
+@njit
+def motor_advance(x, v, tau, h, n_sub, R, L, k, J, b, ratio, eta):
+    """Advance the state ``x`` = [i, w, phi] in place by ``n_sub`` RK4 steps of ``h`` [s],
+    with supply voltage ``v`` [V] and flange torque ``tau`` [N.m] held constant: the coupled
+    advance with a load of zero stiffness and damping (its torque is then ``tau`` exactly)."""
+    motor_advance_coupled(x, v, tau, 0.0, 0.0, 0.0, 0.0, h, n_sub, R, L, k, J, b, ratio, eta)
 
 
 @njit
