@@ -678,8 +678,8 @@ class HMMBank:
             raise InputError(f"{source}: {exc}") from exc
         if window_frames is None:
             window_frames = hop_frames = max(1, len(frames))
-        windows = self._windows_of(table, frames, settings, window_frames, hop_frames) if len(frames) else None
-        if windows is None or len(windows.starts) == 0 or len(frames) < 2:
+        windows = self._windows_of(table, frames, settings, window_frames, hop_frames) if len(frames) >= 2 else None
+        if windows is None or len(windows.starts) == 0:
             duration = float(table["time"].iloc[-1] - table["time"].iloc[0])
             raise TooShort(f"{source}: {duration:.4g} s of data is shorter than one {window_frames * self.frame_s:.4g} s window")
         return self._classify_windows(table, windows)

@@ -37,13 +37,16 @@ def check_output_file(path, suffixes: tuple[str, ...]) -> Path:
     return path
 
 
-def check_output_dir(path) -> Path:
-    """Refuse, before any work, an output folder ``path`` that is a file or cannot be made."""
+def check_output_dir(path, make: bool = True) -> Path:
+    """Refuse, before any work, an output folder ``path`` that is a file or (``make``) cannot be
+    made; with ``make`` it is made."""
     from .errors import InputError
 
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise InputError(f"{path}: is a file, not a folder")
+    if not make:
+        return path
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

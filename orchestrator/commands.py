@@ -40,13 +40,13 @@ def _simulate(args) -> int:
     from .io import check_writable, write_tables
     from .master import SolverSettings
     from .run import check_duration, parse_assignments, run_scenario
-    from .scenarios import get_scenario
+    from .scenarios import check_seed, get_scenario
     from .ssp import load_system
 
     scenario = get_scenario(args.scenario)
     overrides = parse_assignments(args.set)
     check_duration(scenario, args.duration)
-    scenario.sample(args.seed)  # a bad seed is refused before any work
+    check_seed(args.seed)
     _outputs_must_differ(args.out, args.loads, args.truth)
     for p in (args.out, args.loads, args.truth):
         if p:
@@ -95,12 +95,12 @@ def _emulate(args) -> int:
     from .emulate import Perturbation, emulate
     from .io import check_writable, write_table
     from .run import check_duration
-    from .scenarios import get_scenario
+    from .scenarios import check_seed, get_scenario
 
     check_writable(args.out)
     scenario = get_scenario(args.scenario)
     check_duration(scenario, args.duration)
-    scenario.sample(args.seed)  # a bad seed is refused before any work
+    check_seed(args.seed)
     perturbation = Perturbation(n_segments=args.segments, max_shift=args.max_shift, cam_shift=args.cam_shift)
     try:
         daq = DAQSettings(sample_rate_hz=args.sample_rate, bits=args.bits)
@@ -210,6 +210,8 @@ def _scenarios(args) -> int:
 
 
 def _dataset(args) -> int:
+    from fmus.files import check_output_dir
+
     from .dataset import DatasetSpec, generate
     from .scenarios import library
 
@@ -217,13 +219,10 @@ def _dataset(args) -> int:
         raise InputError("give --workers or --scheduler, not both")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
-    from fmus.files import check_output_dir
-
     classes = tuple(args.classes) if args.classes else tuple(library())
     if not classes:
         raise InputError("the scenario library is empty")
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        check_output_dir(args.out)  # one line naming it (the folder itself is made once the set is checked)
+    check_output_dir(args.out, make=False)  # made once the set's settings are checked
     spec = DatasetSpec(out=str(Path(args.out).resolve()), classes=classes, runs_per_class=args.runs_per_class,
                        duration=args.duration, first_seed=args.first_seed, file_format=args.format,
                        loads=args.loads, model_variation=args.model_variation, emulate=args.emulate,

@@ -315,9 +315,10 @@ def generate(spec: DatasetSpec, workers: int | None = None, scheduler: str | Non
     from .run import check_duration
     from .scenarios import get_scenario
 
-    names = {c: get_scenario(c).name for c in spec.classes}  # unknown names fail before any work
-    for c in spec.classes:
-        check_duration(get_scenario(c), spec.duration)
+    scenarios = {c: get_scenario(c) for c in spec.classes}  # unknown names fail before any work
+    for s in scenarios.values():
+        check_duration(s, spec.duration)
+    names = {c: s.name for c, s in scenarios.items()}
     out = Path(spec.out)
     check_resumable(spec, out)
     (out / "runs").mkdir(parents=True, exist_ok=True)

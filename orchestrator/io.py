@@ -11,6 +11,10 @@ import pandas as pd
 from fmus.errors import InputError
 
 
+#: What a table is written as, by the file's ending.
+TABLE_SUFFIXES = (".csv", ".parquet")
+
+
 def _tmp(path: Path) -> Path:
     return path.with_name(f".{path.name}.part{os.getpid()}")
 
@@ -19,11 +23,11 @@ def check_writable(path) -> Path:
     """Refuse, before any work, a table ``path`` that cannot be written (:func:`fmus.files.check_output_file`)."""
     from fmus.files import check_output_file
 
-    return check_output_file(path, (".csv", ".parquet"))
+    return check_output_file(path, TABLE_SUFFIXES)
 
 
 def _write_tmp(df: pd.DataFrame, path: Path, metadata: dict | None) -> Path:
-    if path.suffix not in (".csv", ".parquet"):
+    if path.suffix not in TABLE_SUFFIXES:
         raise InputError(f"{path}: output must end in .csv or .parquet")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _tmp(path)

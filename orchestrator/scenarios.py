@@ -40,6 +40,13 @@ MECHANISMS = ("stick-slip", "bit-bounce", "whirl", "normal")
 SEVERITIES = ("H", "M", "L")
 
 
+def check_seed(seed) -> int:
+    """``seed`` if it is a non-negative integer (what the run-to-run variation draws from)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"the seed must be a non-negative integer, got {seed!r}")
+    return seed
+
+
 def split_key(key: str) -> tuple[str, str]:
     """'drillstring.wall_mu_c' -> ('drillstring', 'wall_mu_c'); the variable may contain dots."""
     comp, _, var = key.partition(".")
@@ -84,8 +91,7 @@ class Scenario:
         dict of str to dict
             {component: {variable: value}} with every operating value and its variation applied.
         """
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise InputError(f"the seed must be a non-negative integer, got {seed!r}")
+        check_seed(seed)
         rng = np.random.default_rng([seed, _stable_hash(self.name)])
         flat = dict(self.operating)
         for key in sorted(self.variation):

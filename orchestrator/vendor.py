@@ -41,6 +41,7 @@ component must reach a mapped port or parameter.
 
 from __future__ import annotations
 
+import logging
 import math
 import tomllib
 from dataclasses import dataclass, replace
@@ -52,6 +53,8 @@ from fmus.physics.units import BASE, DERIVED, UNITS
 
 from .fmu import FmuInfo, load_fmu
 from .master import Connection
+
+log = logging.getLogger(__name__)
 
 _ENTRY_KEYS = {"name", "unit", "factor", "offset", "sign"}
 
@@ -264,8 +267,6 @@ def resolve_ports(info: FmuInfo, mapping: Mapping, component: str = "motor") -> 
 def _warn_vendor_defaults(name: str, info: FmuInfo, param_maps: dict, given: dict) -> None:
     """Say which mapped parameters run on the vendor FMU's own start values rather than the
     built-in component's defaults (a vendor model's data is its own; set them to compare)."""
-    import logging
-
     defaults = {p.name: p for p in _contract(name).parameters}
     differ = []
     for ours, m in sorted(param_maps.items()):
@@ -281,7 +282,7 @@ def _warn_vendor_defaults(name: str, info: FmuInfo, param_maps: dict, given: dic
             unit = "" if p.unit == "1" else f" {p.unit}"
             differ.append(f"{ours} {theirs:g} (built-in {p.default:g}){unit}")
     if differ:
-        logging.getLogger(__name__).warning(
+        log.warning(
             "%s: %s runs on its own start values for %s; give --set %s.NAME=VALUE to run it with the built-in "
             "%s's values", name, info.path.name, ", ".join(differ), name, name)
 
