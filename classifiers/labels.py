@@ -1,6 +1,6 @@
 """The vibration conditions the classifier knows, and how they group into mechanisms.
 
-The ten class names are those of the scenario library (issue 3): the paper's nine conditions
+The ten class names are those of the scenario library: the paper's nine conditions
 (Table 2) plus a normal one.  ``UNKNOWN`` is not a class the bank trains; it is the answer for a
 window that is out of distribution (a sensor fault or a condition never trained).
 """

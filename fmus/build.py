@@ -106,7 +106,7 @@ def compile_status_shim(out_dir: Path) -> Path | None:
         missing = "fmpy ships no FMI 2.0 headers (c-code/fmi2Functions.h)"
     if missing:
         log.warning("%s: the FMUs keep pythonfmu's library as it is, so a bad parameter or a diverged run "
-                    "returns fmi2Fatal instead of fmi2Error (see README, 'Errors and the FMI status')", missing)
+                    "returns fmi2Fatal instead of fmi2Error (see docs/fmus.md, 'Errors and the FMI status')", missing)
         return None
     shim = Path(out_dir) / "status_shim.so"
     cmd = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",

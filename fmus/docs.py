@@ -1,4 +1,4 @@
-"""The FMUs' port and parameter tables as Markdown, generated from the port tables (for the README)."""
+"""The FMUs' port and parameter tables as Markdown, generated from the port tables (for docs/fmus.md)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The surface measurements and bit-joint loads as tables of signals: one source of truth.
 
 These tables drive the FMU output names, the CSV/Parquet columns written by ``drilltwin simulate``
-and ``drilltwin dataset``, the classifier's feature order and the README's tables.
+and ``drilltwin dataset``, the classifier's feature order and the tables of README.md and docs/fmus.md.
 """
 
 from __future__ import annotations

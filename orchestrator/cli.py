@@ -14,6 +14,8 @@ import sys
 
 from fmus.errors import DrillTwinError
 
+from .version import package_version
+
 # Modules that contribute sub-commands, in the order they appear in --help.
 COMMAND_MODULES = (
     "fmus.cli",
@@ -33,6 +35,8 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logging")
+    parser.add_argument("--version", action="version", version=f"drilltwin {package_version()}",
+                        help="print drilltwin's version and exit")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:

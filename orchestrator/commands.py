@@ -11,7 +11,7 @@ from fmus.errors import InputError
 log = logging.getLogger(__name__)
 
 #: Communication steps above this [s] get a warning: the co-simulation's RMS differences from the
-#: monolithic run, measured on NORMAL, SS-H and BB-L, pass 0.3 % beyond it (README).
+#: monolithic run, measured on NORMAL, SS-H and BB-L, pass 0.3 % beyond it (docs/verification.md).
 COARSE_STEP = 5e-3
 
 
@@ -73,7 +73,7 @@ def _simulate(args) -> int:
     settings = SolverSettings(step_size=args.step, method=args.method)
     if args.step > COARSE_STEP:
         log.warning("a %g ms communication step is coarse: measured against the monolithic run, the RMS "
-                    "differences grow from 0.3 %% at 5 ms to 1 %% at 10 ms and 6 %% at 20 ms (README)", args.step * 1e3)
+                    "differences grow from 0.3 %% at 5 ms to 1 %% at 10 ms and 6 %% at 20 ms (docs/verification.md)", args.step * 1e3)
     result = run_scenario(scenario, args.seed, args.duration, overrides, system, settings,
                           progress=_progress_bar(f"{scenario.name} seed {args.seed}"))
     # all or none: a failure leaves every file that was there as it was

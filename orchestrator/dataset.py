@@ -40,7 +40,6 @@ import logging
 import os
 import traceback
 from dataclasses import asdict, dataclass, fields
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +48,7 @@ import pandas as pd
 from fmus.errors import InputError
 
 from .io import write_json, write_table
+from .version import package_version
 
 log = logging.getLogger(__name__)
 
@@ -56,13 +56,6 @@ log = logging.getLogger(__name__)
 #: With ``fill``: rounds of top-up runs, and the most runs of one scenario, in runs_per_class.
 FILL_ROUNDS = 4
 FILL_LIMIT = 5
-
-
-def package_version() -> str:
-    try:
-        return version("drilltwin")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 @dataclass(frozen=True)

@@ -83,7 +83,7 @@ def load_database() -> Path:
 
 def load_history(condition: str, settings: TwinSettings, progress=None) -> tuple[pd.DataFrame, dict, bool]:
     """Bit-joint loads of ``condition`` run in its nominal parameter set: (loads, record, reused)."""
-    from .dataset import package_version
+    from .version import package_version
     from .run import run_scenario
     from .scenarios import get_scenario
     from .system import builtin_system

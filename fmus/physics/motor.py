@@ -17,8 +17,8 @@ end extrapolated with its speed and acceleration (:func:`motor_advance_coupled`)
     tau(s) = tau0 - k_c ((phi(s) - phi0) - (w_load s + a_load s^2 / 2)) - c_c (w(s) - w0 - a_load s)
 
 with the far end's acceleration ``a_load`` from its speeds at this and the last communication
-point. This is what the drillstring does on its side of the coupling: the torque no longer lags
-the motor's response by a step (first order in the step) but follows it.
+point. This is what the drillstring does on its side of the coupling: the torque does not lag
+the motor's response by a step (first order in the step), as a held torque would, but follows it.
 """
 
 from __future__ import annotations

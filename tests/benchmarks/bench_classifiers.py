@@ -1,7 +1,7 @@
 """Benchmark of the HMM bank: training time, time to classify one 20 s window, and (``--full``)
-every accuracy figure of issue 4 from scratch.
+every accuracy figure of docs/benchmarks.md from scratch.
 
-Targets (issue 4): training all ten models on 10 classes x 20 runs x 20 s in at most 3 minutes on
+Targets: training all ten models on 10 classes x 20 runs x 20 s in at most 3 minutes on
 2 cores; classifying one 20 s window in at most 50 ms; held-out simulated runs >= 98 %; emulator
 data >= 90 % over the ten classes, >= 97 % on mechanism, expected calibration error <= 0.05;
 sensor-fault windows >= 95 % UNKNOWN while <= 5 % of valid emulator windows are.

@@ -3,7 +3,7 @@ monolithically in-process, and the convergence of the surface signals in the int
 
     python tests/benchmarks/bench_fmu_realtime.py [--duration 20] [--step 1e-3]
 
-Case (issue 2): the 9-segment drillstring at about 100 rpm with wall contact active (the WH-M
+Case: the 9-segment drillstring at about 100 rpm with wall contact active (the WH-M
 scenario's forward whirl against the wall), stepped
 through fmpy at a 1 ms communication step. Prints the real-time factors, the FMI overhead ratio,
 the wall-contact duty (to show the contact really is active) and the RMS change when the internal

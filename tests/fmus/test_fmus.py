@@ -408,10 +408,10 @@ def test_an_fmu_error_leaves_the_importing_process_sound(built_fmus):
     gc.collect()
 
 
-def test_readme_port_tables_are_generated_from_the_port_tables():
+def test_documented_port_tables_are_generated_from_the_port_tables():
     from pathlib import Path
 
     from fmus.docs import BEGIN, END, ports_markdown
 
-    readme = (Path(__file__).parents[2] / "README.md").read_text()
-    assert readme[readme.index(BEGIN):readme.index(END) + len(END)] == ports_markdown()
+    page = (Path(__file__).parents[2] / "docs" / "fmus.md").read_text()
+    assert page[page.index(BEGIN):page.index(END) + len(END)] == ports_markdown()
