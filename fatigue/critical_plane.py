@@ -21,13 +21,14 @@ SIZZ, SIXY, SIXZ, SIYZ), in Pa.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from fatigue._minmax import fmax, fmin
 from fatigue.curves import LifeCurve
-from fatigue.options import CRITERIA, PROJECTIONS
+from fatigue.options import CRITERIA, PROJECTIONS, CriterionKind
 from fatigue.rainflow import close_block, count_cycles, extract_reversals
 from fmus.errors import InputError
 
@@ -46,7 +47,6 @@ BOUND_BLOCK = 32
 #: Relative allowance for round-off in the plane damage bounds: the kernels compute the
 #: amplitudes they bound to about 1e-14 relative, and damage exponents stay below ~30.
 _BOUND_MARGIN = 1e-9
-
 
 
 @dataclass(frozen=True)
@@ -107,17 +107,68 @@ class Criterion:
             raise InputError(
                 f"unknown plane_selection {self.plane_selection!r}; choose damage or shear_amplitude"
             )
-        if self.name == "FATESOCI_MODI_AV" and not (self.shear_modulus and self.shear_modulus > 0):
+        if self.kind == CriterionKind.FATESOCI_MODI_AV and not (self.shear_modulus and self.shear_modulus > 0):
             raise InputError("FATESOCI_MODI_AV needs the shear modulus G of the material")
 
     @property
-    def code(self) -> int:
-        return CRITERIA.index(self.name)
+    def kind(self) -> CriterionKind:
+        return CriterionKind[self.name]
 
     @property
     def shear_scale(self) -> float:
         """Factor from shear stress to the criterion's shear measure (1, or 1/(2G) for strains)."""
-        return 1.0 / (2.0 * self.shear_modulus) if self.name == "FATESOCI_MODI_AV" else 1.0
+        return 1.0 / (2.0 * self.shear_modulus) if self.kind == CriterionKind.FATESOCI_MODI_AV else 1.0
+
+
+class DamageLaw(NamedTuple):
+    """A criterion and the damage exponent of its life curve, as the numba kernels take them."""
+
+    kind: int  # a CriterionKind
+    a: float
+    coef: float
+    c_p: float  # COEF_PREECROU
+    shear_scale: float  # see Criterion.shear_scale
+    two_axes: bool  # DEUX_AXES projection
+    exponent: float  # LifeCurve.damage_exponent
+
+
+def damage_law(criterion: Criterion, curve: LifeCurve) -> DamageLaw:
+    """The kernels' form of a criterion used with a life curve."""
+    c = criterion
+    return DamageLaw(int(c.kind), float(c.a), float(c.coef), float(c.coef_preecrou), float(c.shear_scale),
+                     c.projection == "DEUX_AXES", curve.damage_exponent())
+
+
+@njit(cache=True, nogil=True)
+def _amplitude_line(law, normal):
+    """(shift, gain) of the equivalent amplitude ``coef (h + shift) gain`` of a cycle.
+
+    The criteria of R7.04.04, per cycle of half shear range h (times c_p) whose larger normal
+    stress (hydrostatic pressure for Dang Van) at its two reversal instants is ``normal`` >= 0:
+    MATAKE and DANG VAN ``coef (h + a sigma_n)``, FATEMI-SOCIE ``coef h (1 + a sigma_n)``.
+    Written without branches on ``normal`` so that it takes arrays as well as numbers, and
+    multiplying by exact ones and zeros so that every criterion keeps its own rounding.
+    """
+    fatemi = 1.0 if law.kind == CriterionKind.FATESOCI_MODI_AV else 0.0
+    return law.a * normal * (1.0 - fatemi), 1.0 + law.a * normal * fatemi
+
+
+@njit(cache=True, nogil=True)
+def equivalent_amplitude(law, half_range, normal):
+    """Equivalent amplitude (Pa, or strain) of a cycle; see :func:`_amplitude_line`.
+
+    Affine and nondecreasing in the half range ``half_range`` (c_p times the criterion's shear
+    measure) and in ``normal``: what the damage bounds rest on. Numbers or arrays.
+    """
+    shift, gain = _amplitude_line(law, normal)
+    return law.coef * (half_range + shift) * gain
+
+
+@njit(cache=True, nogil=True)
+def half_range_reaching(law, amplitude, normal):
+    """The half range at which :func:`equivalent_amplitude` equals ``amplitude`` (its inverse)."""
+    shift, gain = _amplitude_line(law, normal)
+    return amplitude / (law.coef * gain) - shift
 
 
 def plane_basis(gamma, phi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -211,18 +262,19 @@ def refinement_patch(gamma: float, phi: float, step_deg: float) -> tuple[np.ndar
 
 
 @njit(cache=True)
-def _cycles_to_failure(s, log_s, log_n, slope_below, slope_above, infinite_below):
-    """N(s) of a piecewise log-log curve (see :class:`fatigue.curves.LifeCurve`)."""
+def _cycles_to_failure(s, curve):
+    """N(s) of a life curve given as :class:`fatigue.curves.CurveArrays`."""
     if s <= 0.0:
         return np.inf
+    log_s, log_n = curve.log_s, curve.log_n
     x = np.log(s)
     k = log_s.shape[0]
     if x < log_s[0]:
-        if infinite_below:
+        if curve.infinite_below:
             return np.inf
-        return np.exp(log_n[0] + (x - log_s[0]) * slope_below)
+        return np.exp(log_n[0] + (x - log_s[0]) * curve.slope_below)
     if x >= log_s[k - 1]:
-        return np.exp(log_n[k - 1] + (x - log_s[k - 1]) * slope_above)
+        return np.exp(log_n[k - 1] + (x - log_s[k - 1]) * curve.slope_above)
     lo = 0
     hi = k - 1
     while hi - lo > 1:
@@ -233,6 +285,16 @@ def _cycles_to_failure(s, log_s, log_n, slope_below, slope_above, infinite_below
             hi = mid
     w = (x - log_s[lo]) / (log_s[hi] - log_s[lo])
     return np.exp(log_n[lo] + w * (log_n[hi] - log_n[lo]))
+
+
+class BoundInputs(NamedTuple):
+    """What the plane damage bounds need from a node's history (see :func:`_bound_inputs`)."""
+
+    variation: np.ndarray  # (6,) total variation sum_t |d sigma_c| of each stress component
+    pressure_max: float  # largest hydrostatic stress
+    peak: float  # largest |sigma|, the scale of the round-off allowances
+    mid: np.ndarray  # (6, ceil(T / BOUND_BLOCK)) centre of each component's range over each block
+    half: np.ndarray  # and its half width
 
 
 # The per-sample loops use no fast math: strict IEEE order keeps every result reproducible, and
@@ -294,15 +356,15 @@ def _project_shear(tu, tv, umin, umax, vmin, vmax, two_axes, eps, op, bound_inpu
     diagonal. A path aligned with u or v is measured along that line; a path inside a box smaller
     than ``eps`` has no cycles.
 
-    ``op`` is the plane operator and ``bound_inputs`` those of :func:`_bound_inputs` (with no
-    blocks, every sample is swept).
+    ``op`` is the plane operator and ``bound_inputs`` a :class:`BoundInputs` (with no blocks,
+    every sample is swept).
 
     Returns
     -------
     bool
         False when the path is degenerate (no shear cycles).
     """
-    peak, mid, half = bound_inputs[2], bound_inputs[3], bound_inputs[4]
+    peak, mid, half = bound_inputs.peak, bound_inputs.mid, bound_inputs.half
     t_len = tu.shape[0]
     du = umax - umin
     dv = vmax - vmin
@@ -390,8 +452,7 @@ def _damage_bound(du, dv, normal_max, travel, t_len, law, curve):
     * every cycle's half shear range is at most h = diag / 2, half the diagonal of the box
       ``du x dv`` of the shear path (UN_AXE projects on a diagonal, DEUX_AXES measures from the
       centre), and its normal stress is at most ``normal_max``, so its equivalent amplitude is at
-      most ``s_b = alpha h + beta`` (Matake, Dang Van: alpha = coef c_p, beta = coef a sigma_n;
-      Fatemi-Socie: alpha = coef c_p (1 + a sigma_n) / (2 G), beta = 0);
+      most ``s_b``, the :func:`equivalent_amplitude` of h and ``normal_max``, affine in h;
     * the rainflow cycles of a closed block share its travel (ASTM E1049: removing a cycle of
       range r removes 2 r of it), sum_k w_k h_k = travel / 4, where ``travel`` bounds the total
       variation of the projected history (UN_AXE only; pass a negative value for none) and the
@@ -401,30 +462,25 @@ def _damage_bound(du, dv, normal_max, travel, t_len, law, curve):
       chord to h for the travel; with an endurance limit only cycles whose half range reaches the
       knee count, at most travel / (4 h_knee) of them.
 
-    ``law`` is (criterion code, a, coef, c_p, shear scale, DEUX_AXES, damage exponent) and
-    ``curve`` the kernels' life-curve arrays. The result is inflated for round-off.
+    ``law`` is a :class:`DamageLaw` and ``curve`` a :class:`fatigue.curves.CurveArrays`. The
+    result is inflated for round-off.
     """
-    crit, a, coef, c_p, shear_scale, two_axes, exponent = law
-    log_s, log_n, slope_below, slope_above, infinite_below = curve
     diag = np.sqrt(du * du + dv * dv)
     h = 0.5 * diag * (1.0 + _BOUND_MARGIN)
-    if crit == 2:
-        alpha = coef * c_p * shear_scale * (1.0 + a * normal_max)
-        beta = 0.0
-    else:
-        alpha = coef * c_p * shear_scale
-        beta = coef * a * normal_max
-    s_b = (alpha * h + beta) * (1.0 + _BOUND_MARGIN)
-    g_b = 1.0 / _cycles_to_failure(s_b, log_s, log_n, slope_below, slope_above, infinite_below)
+    # h and the travel are in units of shear stress, the amplitude's half range scaled from them
+    scale = law.c_p * law.shear_scale
+    s_b = equivalent_amplitude(law, scale * h, normal_max) * (1.0 + _BOUND_MARGIN)
+    g_b = 1.0 / _cycles_to_failure(s_b, curve)
     weight = t_len / 2.0 + 1.0
     bound = weight * g_b
-    if g_b > 0.0 and h > 0.0 and travel >= 0.0 and not two_axes:
+    if g_b > 0.0 and h > 0.0 and travel >= 0.0 and not law.two_axes:
         half_range_sum = ((travel + diag) * (1.0 + _BOUND_MARGIN) + t_len * 1e-12 * diag) / 4.0
-        if exponent >= 1.0:
-            g_0 = g_b * (beta / s_b) ** exponent
+        if law.exponent >= 1.0:
+            g_0 = g_b * (equivalent_amplitude(law, 0.0, normal_max) / s_b) ** law.exponent
             bound = min(bound, weight * g_0 + (g_b - g_0) * half_range_sum / h)
-        if infinite_below:
-            h_knee = (np.exp(log_s[0]) * (1.0 - _BOUND_MARGIN) - beta) / alpha
+        if curve.infinite_below:
+            knee = np.exp(curve.log_s[0]) * (1.0 - _BOUND_MARGIN)
+            h_knee = half_range_reaching(law, knee, normal_max) / scale
             if h_knee > 0.0:
                 bound = min(bound, g_b * min(weight, half_range_sum / h_knee))
     return bound * (1.0 + 1e3 * _BOUND_MARGIN)
@@ -453,20 +509,19 @@ def _plane_damage(sig, hydro, op, law, curve, delta, eps, floor, bound_inputs, w
         Hydrostatic stress trace/3 (Pa).
     op : ndarray, shape (3, 6)
         Plane operator (see :func:`plane_operators`).
-    law, curve : tuple
-        See :func:`_damage_bound`.
+    law : DamageLaw
+    curve : fatigue.curves.CurveArrays
     delta, eps : float
         Peak filter threshold and degenerate-path tolerance.
     floor : float
         When positive, the plane is given up (damage -1, the rest 0) as soon as its damage bound
         from the exact shear box (:func:`_damage_bound`) is below ``floor``.
-    bound_inputs : tuple
-        (variation, largest hydrostatic stress, ...) from :func:`_bound_inputs`.
+    bound_inputs : BoundInputs
     work : ndarray, shape (9, T + 2)
         Float work space; ``iwork`` (5, T + 2) int64 work space.
     """
-    crit, a, coef, c_p, shear_scale, two_axes, exponent = law
-    log_s, log_n, slope_below, slope_above, infinite_below = curve
+    dang_van = law.kind == CriterionKind.DANG_VAN_MODI_AV
+    shear_scale = law.shear_scale
     t_len = sig.shape[1]
     tu, tv, x = work[0, :t_len], work[1, :t_len], work[2, :t_len]
     s0, s1, s2, s3, s4, s5 = sig[0], sig[1], sig[2], sig[3], sig[4], sig[5]
@@ -476,8 +531,8 @@ def _plane_damage(sig, hydro, op, law, curve, delta, eps, floor, bound_inputs, w
     umax = -np.inf
     vmin = np.inf
     vmax = -np.inf
-    normal_max = max(bound_inputs[1], 0.0)
-    if floor > 0.0 and crit != 1:
+    normal_max = max(bound_inputs.pressure_max, 0.0)
+    if floor > 0.0 and not dang_van:
         n0, n1, n2, n3, n4, n5 = op[2, 0], op[2, 1], op[2, 2], op[2, 3], op[2, 4], op[2, 5]
         normal_max = 0.0
         for t in range(t_len):
@@ -505,7 +560,7 @@ def _plane_damage(sig, hydro, op, law, curve, delta, eps, floor, bound_inputs, w
     if floor > 0.0:
         du = umax - umin
         dv = vmax - vmin
-        tv_u, tv_v = _shear_travel(op, bound_inputs[0])
+        tv_u, tv_v = _shear_travel(op, bound_inputs.variation)
         if du < eps or dv < eps:
             # a path along u or v is measured by its signed distance to the centre (see
             # _project_shear): each sign change costs at most the other side more
@@ -515,7 +570,7 @@ def _plane_damage(sig, hydro, op, law, curve, delta, eps, floor, bound_inputs, w
             travel = (du * tv_u + dv * tv_v) / np.sqrt(du * du + dv * dv)
         if _damage_bound(du, dv, normal_max, travel, t_len, law, curve) < floor:
             return -1.0, 0.0, 0.0, 0.0
-    if not _project_shear(tu, tv, umin, umax, vmin, vmax, two_axes, eps, op, bound_inputs, x):
+    if not _project_shear(tu, tv, umin, umax, vmin, vmax, law.two_axes, eps, op, bound_inputs, x):
         return 0.0, 0.0, 0.0, 0.0
     rev_v, q_v, hi_v, lo_v, w, stack_v = work[3], work[4], work[5], work[6], work[7], work[8]
     rev_i, q_i, hi_i, lo_i, stack_i = iwork[0], iwork[1], iwork[2], iwork[3], iwork[4]
@@ -527,10 +582,10 @@ def _plane_damage(sig, hydro, op, law, curve, delta, eps, floor, bound_inputs, w
     cycles = 0.0
     half_range_max = 0.0
     for k in range(n_c):
-        half_range = c_p * shear_scale * 0.5 * abs(hi_v[k] - lo_v[k])
+        half_range = law.c_p * shear_scale * 0.5 * abs(hi_v[k] - lo_v[k])
         if half_range > half_range_max:
             half_range_max = half_range
-        if crit == 1:
+        if dang_van:
             normal = max(hydro[hi_i[k]], hydro[lo_i[k]], 0.0)
         else:
             s_hi = 0.0
@@ -539,13 +594,10 @@ def _plane_damage(sig, hydro, op, law, curve, delta, eps, floor, bound_inputs, w
                 s_hi += op[2, c] * sig[c, hi_i[k]]
                 s_lo += op[2, c] * sig[c, lo_i[k]]
             normal = max(s_hi, s_lo, 0.0)
-        if crit == 2:
-            s_eq = coef * half_range * (1.0 + a * normal)
-        else:
-            s_eq = coef * (half_range + a * normal)
+        s_eq = equivalent_amplitude(law, half_range, normal)
         if s_eq > seq_max:
             seq_max = s_eq
-        damage += w[k] / _cycles_to_failure(s_eq, log_s, log_n, slope_below, slope_above, infinite_below)
+        damage += w[k] / _cycles_to_failure(s_eq, curve)
         cycles += w[k]
     return damage, seq_max, cycles, half_range_max
 
@@ -560,7 +612,7 @@ def _coarse_bounds(ops, eps, t_len, law, curve, bound_inputs):
     bounded for either projection mode of :func:`_project_shear`, TV_u + TV_v + T eps.
     """
     variation, pressure_max, peak, mid, half = bound_inputs
-    crit = law[0]
+    dang_van = law.kind == CriterionKind.DANG_VAN_MODI_AV
     n_blocks = mid.shape[1]
     bounds = np.empty(ops.shape[0])
     lo = np.empty(3)
@@ -585,11 +637,20 @@ def _coarse_bounds(ops, eps, t_len, law, curve, bound_inputs):
             hi[r] = hi_r + slack
         du = hi[0] - lo[0]
         dv = hi[1] - lo[1]
-        normal_max = max(pressure_max, 0.0) if crit == 1 else max(hi[2], 0.0)
+        normal_max = max(pressure_max, 0.0) if dang_van else max(hi[2], 0.0)
         tv_u, tv_v = _shear_travel(op, variation)
         travel = tv_u + tv_v + t_len * eps
         bounds[p] = _damage_bound(du, dv, normal_max, travel, t_len, law, curve)
     return bounds
+
+
+class PlaneOutcomes(NamedTuple):
+    """Per plane, shape (P,) each: what :func:`_plane_damage` returns."""
+
+    damage: np.ndarray  # Miner damage of the block; -1 for a plane skipped
+    equivalent_stress: np.ndarray  # largest equivalent amplitude of a cycle (Pa, or strain)
+    cycles: np.ndarray  # rainflow cycles counted
+    shear_amplitude: np.ndarray  # largest half shear range times c_p
 
 
 @njit(cache=True, nogil=True)
@@ -633,7 +694,7 @@ def _planes_damage(sig, hydro, ops, law, curve, delta, eps, bound_inputs, bounds
             first = damage[p]
         elif damage[p] > second:
             second = damage[p]
-    return damage, seq, cycles, half_range
+    return PlaneOutcomes(damage, seq, cycles, half_range)
 
 
 @dataclass(frozen=True)
@@ -682,19 +743,7 @@ def _hydrostatic_and_tolerance(sig):
 
 @njit(cache=True, nogil=True)
 def _bound_inputs(sig, hydro, eps):
-    """What the plane damage bounds need from a node's history (see :func:`_damage_bound`).
-
-    Returns
-    -------
-    variation : ndarray, shape (6,)
-        Total variation sum_t |d sigma_c| of each stress component.
-    pressure_max : float
-        Largest hydrostatic stress.
-    peak : float
-        Largest |sigma| (the scale of the round-off allowances).
-    mid, half : ndarray, shape (6, ceil(T / BOUND_BLOCK))
-        Centre and half width of each component's range over each block of samples.
-    """
+    """:class:`BoundInputs` of a (6, T) history, its hydrostatic stress and tolerance."""
     block = BOUND_BLOCK
     t_len = sig.shape[1]
     variation = np.zeros(6)
@@ -719,7 +768,7 @@ def _bound_inputs(sig, hydro, eps):
     pressure_max = -np.inf
     for t in range(t_len):
         pressure_max = fmax(pressure_max, hydro[t])
-    return variation, pressure_max, eps / 1e-9, mid, half
+    return BoundInputs(variation, pressure_max, eps / 1e-9, mid, half)
 
 
 def _as_history(stress) -> np.ndarray:
@@ -748,9 +797,7 @@ class PlaneSearch:
         self.criterion = criterion
         self.curve = curve
         self._curve_arrays = curve.arrays()
-        c = criterion
-        self._law = (c.code, float(c.a), float(c.coef), float(c.coef_preecrou), float(c.shear_scale),
-                     c.projection == "DEUX_AXES", curve.damage_exponent())
+        self._law = damage_law(criterion, curve)
         gamma, phi = hemisphere_grid()
         self.grid_gamma = gamma
         self.grid_phi = phi
@@ -777,7 +824,7 @@ class PlaneSearch:
 
         Returns
         -------
-        damage, equivalent_stress, cycles, shear_amplitude : ndarray, shape (P,)
+        PlaneOutcomes
         """
         sig = _as_history(stress)
         ops = plane_operators(*plane_basis(gamma, phi))
@@ -818,10 +865,9 @@ class PlaneSearch:
         rank = self._ranking(result)
         key = rank(result)
         starts = np.argsort(-key, kind="stable")[:2]
-        # per candidate: (key, damage, seq, cycles, half range, gamma, phi)
-        best = [(key[i], *(r[i] for r in result), self.grid_gamma[i], self.grid_phi[i]) for i in starts]
+        best = [_Candidate(key[i], *(r[i] for r in result), self.grid_gamma[i], self.grid_phi[i]) for i in starts]
         for step in REFINEMENT_STEPS_DEG:
-            patches = [refinement_patch(b[5], b[6], step) for b in best]
+            patches = [refinement_patch(b.gamma, b.phi, step) for b in best]
             pg = np.concatenate([p[0] for p in patches])
             pf = np.concatenate([p[1] for p in patches])
             ops = plane_operators(*plane_basis(pg, pf))
@@ -834,17 +880,30 @@ class PlaneSearch:
             offset = 0
             for c, (g, _) in enumerate(patches):
                 i = offset + int(np.argmax(k[offset:offset + g.size]))
-                if k[i] > best[c][0]:
-                    best[c] = (k[i], *(r[i] for r in out), pg[i], pf[i])
+                if k[i] > best[c].key:
+                    best[c] = _Candidate(k[i], *(r[i] for r in out), pg[i], pf[i])
                 offset += g.size
-        top = max(best, key=lambda b: b[0])
-        normal = plane_basis(top[5], top[6])[0][0]
-        return PlaneResult(float(top[1]), normal, float(top[2]), float(top[3]), float(top[4]))
+        top = max(best, key=lambda b: b.key)
+        normal = plane_basis(top.gamma, top.phi)[0][0]
+        return PlaneResult(float(top.damage), normal, float(top.equivalent_stress), float(top.cycles),
+                           float(top.shear_amplitude))
 
-    def _ranking(self, grid_result):
+    def _ranking(self, grid_result: PlaneOutcomes):
         """Key that orders planes, fixed once from the grid pass."""
         if self.criterion.plane_selection == "shear_amplitude":
-            return lambda r: r[3]
-        if grid_result[0].max() > 0.0:
-            return lambda r: r[0]
-        return lambda r: r[1]
+            return lambda r: r.shear_amplitude
+        if grid_result.damage.max() > 0.0:
+            return lambda r: r.damage
+        return lambda r: r.equivalent_stress
+
+
+class _Candidate(NamedTuple):
+    """A plane the refinement starts from or has reached, with its :class:`PlaneOutcomes`."""
+
+    key: float  # the ranking value
+    damage: float
+    equivalent_stress: float
+    cycles: float
+    shear_amplitude: float
+    gamma: float
+    phi: float

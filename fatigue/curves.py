@@ -19,10 +19,21 @@ so that the damage kernel of :mod:`fatigue.critical_plane` evaluates any of them
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from fmus.errors import InputError
+
+
+class CurveArrays(NamedTuple):
+    """A life curve as the numba kernels take it (see :class:`LifeCurve`)."""
+
+    log_s: np.ndarray  # log of the breakpoint amplitudes
+    log_n: np.ndarray  # log of the cycles to failure there
+    slope_below: float  # d log N / d log s below the first breakpoint
+    slope_above: float  # and above the last
+    infinite_below: bool
 
 
 @dataclass(frozen=True)
@@ -196,9 +207,9 @@ class LifeCurve:
         description = f"{self.description}; second slope k2 = {k2:.6g} below {self.amplitudes[0]:.6g}"
         return LifeCurve(self.amplitudes, self.cycles, False, -k2, self.slope_above, description)
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, float, float, bool]:
-        """(log amplitudes, log cycles, slope below, slope above, infinite below) for the kernels."""
-        return (
+    def arrays(self) -> CurveArrays:
+        """This curve for the kernels."""
+        return CurveArrays(
             np.log(np.asarray(self.amplitudes, dtype=float)),
             np.log(np.asarray(self.cycles, dtype=float)),
             float(self.slope_below),

@@ -34,10 +34,12 @@ import numpy as np
 from numba import get_num_threads, njit, prange
 
 from fatigue._minmax import fmax, fmin
-from fatigue.critical_plane import Criterion, PlaneSearch
+from fatigue.critical_plane import (Criterion, PlaneSearch, damage_law, equivalent_amplitude,
+                                     half_range_reaching)
 from fatigue.curves import LifeCurve
 from fatigue.fe import InfluenceModel
 from fatigue.loads import DEFAULT_ROTARY_SPEED, validate_history
+from fatigue.options import CriterionKind
 from fmus.errors import InputError
 
 #: Skipped nodes hold at most this fraction of the maximum damage.
@@ -249,7 +251,7 @@ def damage_bounds(model: InfluenceModel, nodes, loads: np.ndarray, criterion: Cr
     tresca = 0.5 * (diff[..., 2] - diff[..., 0]).max(axis=1) * (1 + 1e-9)
     largest = _box_vertex_eigenvalues(0.5 * (lo + hi), 0.5 * (hi - lo))[..., 2].max(axis=1)
     largest += 1e-9 * np.abs(largest)
-    if criterion.name == "DANG_VAN_MODI_AV":
+    if criterion.kind == CriterionKind.DANG_VAN_MODI_AV:
         normal = np.maximum(pressure, 0.0)
     else:
         # sigma_n <= largest principal stress <= p + sqrt(2/3) |dev|_F, and <= its box maximum
@@ -260,11 +262,9 @@ def damage_bounds(model: InfluenceModel, nodes, loads: np.ndarray, criterion: Cr
     # distance to the centre of the shear path's box, whose sides are at most that Tresca)
     shear_change = np.minimum(np.sqrt(2) * radius, tresca)
     h_max = scale * shear_change * (0.5 if criterion.projection == "UN_AXE" else 1 / np.sqrt(2))
-    if criterion.name == "FATESOCI_MODI_AV":
-        slope, offset = criterion.coef * (1 + criterion.a * normal), np.zeros(len(nodes))
-    else:
-        slope, offset = np.full(len(nodes), criterion.coef), criterion.coef * criterion.a * normal
-    amplitude = slope * h_max + offset
+    law = damage_law(criterion, curve)
+    amplitude = equivalent_amplitude(law, h_max, normal)
+    offset = equivalent_amplitude(law, np.zeros(len(nodes)), normal)
     n_max = loads.shape[0] / 2 + 1
     bound = n_max / curve.cycles_to_failure(amplitude)
     if criterion.projection != "UN_AXE":
@@ -272,7 +272,7 @@ def damage_bounds(model: InfluenceModel, nodes, loads: np.ndarray, criterion: Cr
     # UN_AXE: the projected shear is a linear image of the stress, so its total variation is at
     # most sum_t Tresca(d sigma_t), and the half ranges of the cycles sum to at most half of it
     half_range_sum = scale * variation / 2
-    exponent = curve.damage_exponent()
+    exponent = law.exponent
     with np.errstate(divide="ignore", invalid="ignore"):
         if exponent >= 1:
             # 1/N(s) <= g(s) = (1/N(s_b)) (s/s_b)**p, convex with p >= 1, so that small cycles
@@ -283,7 +283,7 @@ def damage_bounds(model: InfluenceModel, nodes, loads: np.ndarray, criterion: Cr
             bound = np.minimum(bound, np.nan_to_num(by_variation, nan=np.inf))
         if curve.infinite_below:
             # a damaging cycle reaches the endurance limit, hence a half range of at least h_min
-            h_min = (curve.amplitudes[0] - offset) / slope
+            h_min = half_range_reaching(law, curve.amplitudes[0], normal)
             cycles = np.where(h_min > 0, np.floor(half_range_sum / h_min) + 1, n_max)
             bound = np.minimum(bound, np.minimum(cycles, n_max) / curve.cycles_to_failure(amplitude))
     return bound, amplitude

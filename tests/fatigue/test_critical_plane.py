@@ -10,11 +10,15 @@ from fatigue.critical_plane import (
     _coarse_bounds,
     _hydrostatic_and_tolerance,
     _plane_damage,
+    damage_law,
+    equivalent_amplitude,
+    half_range_reaching,
     hemisphere_grid,
     plane_basis,
     plane_operators,
 )
 from fatigue.curves import LifeCurve
+from fatigue.options import CriterionKind
 from fmus.errors import InputError
 from tests.fatigue.test_curves import sslv135_curve
 
@@ -299,6 +303,31 @@ def test_plane_bounds_dominate_the_damage_and_skipped_grid_planes_cannot_be_chos
     assert np.all(damage[~searched] < np.sort(damage)[-2])
     print(f"{name} {projection} {curve}: {np.count_nonzero(~searched)} of {len(ops)} grid planes skipped")
     assert np.count_nonzero(~searched) > 0
+
+
+@pytest.mark.parametrize("name, a, expected", [
+    # R7.04.04: coef (c_p dtau/2 + a sigma_n), coef (c_p dtau/2 + a p), coef c_p dgamma/2 (1 + a sigma_n)
+    ("MATAKE_MODI_AV", 0.3, 1.2 * (50 * MPA + 0.3 * 80 * MPA)),
+    ("DANG_VAN_MODI_AV", 0.3, 1.2 * (50 * MPA + 0.3 * 80 * MPA)),
+    ("FATESOCI_MODI_AV", 1 / (600 * MPA), 1.2 * 50 * MPA * (1 + 80 / 600)),
+])
+def test_equivalent_amplitude_is_each_criterion_and_inverts(name, a, expected):
+    extra = {"shear_modulus": 80e9} if name == "FATESOCI_MODI_AV" else {}
+    law = damage_law(Criterion(name, a, 1.2, **extra), sslv135_curve())
+    assert law.kind == CriterionKind[name]
+    # the law's own value, and the same value from the bounds' array form
+    assert equivalent_amplitude(law, 50 * MPA, 80 * MPA) == pytest.approx(expected, rel=1e-15)
+    arrays = equivalent_amplitude(law, np.array([0.0, 50 * MPA]), np.full(2, 80 * MPA))
+    assert arrays[1] == equivalent_amplitude(law, 50 * MPA, 80 * MPA)
+    assert arrays[0] == pytest.approx(0.0 if name == "FATESOCI_MODI_AV" else 1.2 * 0.3 * 80 * MPA, rel=1e-15)
+    assert half_range_reaching(law, expected, 80 * MPA) == pytest.approx(50 * MPA, rel=1e-14)
+
+
+def test_criterion_codes_do_not_follow_the_order_of_the_names():
+    # the kernels branch on these codes: they are fixed, not positions in a tuple
+    assert [(k.name, int(k)) for k in CriterionKind] == [
+        ("MATAKE_MODI_AV", 0), ("DANG_VAN_MODI_AV", 1), ("FATESOCI_MODI_AV", 2)]
+    assert Criterion("DANG_VAN_MODI_AV", 0.3, 1.0).kind is CriterionKind.DANG_VAN_MODI_AV
 
 
 def test_bad_criterion_and_history_are_rejected():
