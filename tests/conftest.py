@@ -1,11 +1,15 @@
 """Shared fixtures: one seed for every random draw in the tests, printed so a failure can be replayed."""
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 SEED = int(os.environ.get("DRILLTWIN_TEST_SEED", "20261212"))
+
+#: Set to the session's cache folder, so that a pytest run started by a test shares it.
+_SESSION_CACHE = "DRILLTWIN_TEST_SESSION_CACHE"
 
 
 def pytest_report_header(config):
@@ -17,13 +21,31 @@ def rng():
     return np.random.default_rng(SEED)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def drilltwin_cache(tmp_path_factory):
+    """The session's own DRILLTWIN_CACHE (built and extracted FMUs, FE influence tensors, the
+    twin's load histories), empty at the start: an entry a test finds reused was made by the
+    suite, not left in ~/.cache by an earlier run. It is set in the environment, which the
+    processes the tests start inherit; a pytest run inside a test keeps its parent's folder.
+    Autouse at session scope: set up before every other fixture."""
+    inherited = os.environ.get(_SESSION_CACHE)
+    root = Path(inherited) if inherited else tmp_path_factory.mktemp("drilltwin-cache")
+    saved = {name: os.environ.get(name) for name in ("DRILLTWIN_CACHE", _SESSION_CACHE)}
+    os.environ["DRILLTWIN_CACHE"] = os.environ[_SESSION_CACHE] = str(root)
+    yield root
+    for name, value in saved.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+
+
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory):
     """The three FMUs, built once per test session."""
     from fmus.build import build_fmus
 
     return build_fmus(tmp_path_factory.mktemp("fmus"))
-
 
 
 def _keep_fmu_libraries_loaded():

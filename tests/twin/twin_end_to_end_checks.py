@@ -83,13 +83,21 @@ def test_report_has_every_figure_and_links_only_existing_files(report):
     assert any("life" in k for k in vtu.point_data)
 
 
-def test_load_history_database_is_reused(trained, measurement, tmp_path):
+def test_load_history_database_is_reused(trained, measurement, report, tmp_path):
+    from orchestrator.twin import load_database
+
     _, model = trained
+    first = report[1]["prognosis"]["conditions"]["BB-M"]
+    # the session's cache (tests/conftest.py) started empty: the first twin run simulated
+    assert first["load_history_reused"] is False
+    assert len(list(load_database().glob("BB-M_*.parquet"))) == 1
     out = tmp_path / "again"
     assert main(["twin", "--input", str(measurement), "--model", str(model), "--out", str(out),
                  "--window", "4", "--sim-duration", "6"]) == 0
-    rep = json.loads((out / "report.json").read_text())
-    assert rep["prognosis"]["conditions"]["BB-M"]["load_history_reused"] is True
+    again = json.loads((out / "report.json").read_text())["prognosis"]["conditions"]["BB-M"]
+    assert again["load_history_reused"] is True
+    # the stored history is the one simulated: the same life to the last digit
+    assert again["min_life_s"] == first["min_life_s"]
 
 
 def test_out_of_distribution_measurement_stops_the_prognosis(trained, measurement, tmp_path):
