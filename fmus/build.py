@@ -25,7 +25,8 @@ from xml.etree import ElementTree as ET
 
 from fmus.errors import InputError
 from fmus.physics import ports, units
-from fmus.physics.ports import Component
+from fmus.physics.contract import Component
+from fmus.physics.requirements import requirements_txt
 
 log = logging.getLogger(__name__)
 
@@ -40,13 +41,16 @@ SHIM_SOURCE = HERE / "status_shim.c"
 #: The name pythonfmu's export library is stored under beside the shim (status_shim.c loads it).
 PYTHONFMU_LIBRARY = "libpythonfmu-export.so"
 COMPONENTS = {c.model_identifier: c for c in ports.COMPONENTS}
-REQUIREMENTS = "numpy>=1.26\nnumba>=0.59  # optional: without it the physics runs ~100x slower\n"
+#: Physics modules that stay out of the FMUs: the continuous-rod theory checks the lumped model in
+#: the tests and needs scipy, which no FMU declares.
+NOT_BUNDLED = {"rod_theory.py"}
 
 
 def physics_hash() -> str:
     """Content hash of the physics sources and FMU templates (8 hex digits)."""
     h = hashlib.sha256()
-    for f in sorted(PHYSICS_DIR.glob("*.py")) + sorted(WRAPPERS.values()) + [SHIM_SOURCE]:
+    bundled = sorted(f for f in PHYSICS_DIR.glob("*.py") if f.name not in NOT_BUNDLED)
+    for f in bundled + sorted(WRAPPERS.values()) + [SHIM_SOURCE]:
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:8]
@@ -144,8 +148,9 @@ def _build_here(out_dir: Path, names: tuple[str, ...]) -> dict[str, Path]:
         pkg = stage / bundle
         pkg.mkdir()
         for f in PHYSICS_DIR.glob("*.py"):
-            shutil.copy2(f, pkg / f.name)
-        (stage / "requirements.txt").write_text(REQUIREMENTS)
+            if f.name not in NOT_BUNDLED:
+                shutil.copy2(f, pkg / f.name)
+        (stage / "requirements.txt").write_text(requirements_txt())
         for name in names:
             script = stage / WRAPPERS[name].name
             script.write_text(WRAPPERS[name].read_text().replace("drilltwin_physics", bundle))

@@ -39,6 +39,13 @@ def _container(args) -> int:
     return 0
 
 
+def _env(args) -> int:
+    from fmus.hostenv import describe, host_environment
+
+    print(describe(host_environment()))
+    return 0
+
+
 def _ports(args) -> int:
     from fmus.docs import ports_markdown
 
@@ -68,6 +75,12 @@ def register(subparsers) -> None:
     c.add_argument("--out", required=True, metavar="FILE.fmu", help="FMU to write (replaced atomically)")
     c.add_argument("--system", metavar="FILE.ssp", help="pack this SSP's system instead of the built-in one")
     c.set_defaults(handler=_container)
+    e = sub.add_parser("env", help="print what a non-Python importer needs to run the FMUs on this machine",
+                       description="Print, for this machine's Python, the libpython to preload and the "
+                                   "environment variables (LD_PRELOAD, PYTHONHOME, PYTHONPATH) a non-Python "
+                                   "FMI importer (OMSimulator, Dymola, a C program) must set before it loads "
+                                   "the FMUs, as shell exports, and the state of the packages they declare.")
+    e.set_defaults(handler=_env)
     t = sub.add_parser("ports", help="print every FMU's ports and parameters as Markdown tables",
                        description="Print, per FMU, its inputs, outputs and parameters with units, start "
                                    "values and ranges: the port contract a vendor FMU is mapped onto.")

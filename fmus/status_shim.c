@@ -10,8 +10,14 @@
  * What: every call is forwarded unchanged; a fmi2Fatal return becomes fmi2Error, and a log record
  * pythonfmu emits at fmi2Fatal reaches the importer at fmi2Error (fmi2Instantiate puts a logger of
  * ours between the two). Nothing else changes: the values, the other statuses, the messages.
- * The library is loaded once per process with RTLD_LOCAL and never unloaded (a pythonfmu library
- * unloaded under live Python objects crashes the process at a later garbage collection).
+ * The library is loaded once per process with RTLD_LOCAL. In a Python host it is never unloaded
+ * (the host's interpreter would keep objects whose code is gone, and crash at a later garbage
+ * collection). In a host without Python, pythonfmu starts an interpreter of its own and finalises
+ * it when its library is unloaded; left loaded to the end of the process, that finalisation would
+ * run inside exit(), after the C++ extension modules Python loaded meanwhile (scipy's _uarray,
+ * imported by numba) have destroyed their statics, and crash there (status 139). So this layer
+ * unloads pythonfmu's library when the importer unloads this one, which finalises Python while
+ * the process is whole.
  *
  * Zero-copy inputs and outputs: a call into pythonfmu costs about 2 us (the GIL, a Python list of
  * references built and one back converted), several times the work of reading a few doubles.
@@ -58,6 +64,8 @@ static struct {
 
 #define PATH_SIZE 4096
 static pthread_once_t loaded = PTHREAD_ONCE_INIT;
+static void *pythonfmu;  /* its handle once loaded completely */
+static int owns_python;  /* no interpreter ran when it was loaded: pythonfmu starts and ends one */
 static char load_error[PATH_SIZE + 512]; /* empty when pythonfmu's library is loaded and complete */
 
 static void load(void)
@@ -71,6 +79,9 @@ static void load(void)
     const char *slash = strrchr(self.dli_fname, '/');
     int folder = slash ? (int)(slash - self.dli_fname + 1) : 0;
     snprintf(path, sizeof path, "%.*s%s", folder, self.dli_fname, PYTHONFMU_LIBRARY);
+    /* a running interpreter is the host's (or another FMU's): never finalise it from here */
+    int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    owns_python = !(is_initialized && is_initialized());
     void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!handle) {
         snprintf(load_error, sizeof load_error, "drilltwin status shim: cannot load %s: %s", path, dlerror());
@@ -83,6 +94,14 @@ static void load(void)
     }
     FORWARDED(RESOLVE)
 #undef RESOLVE
+    pythonfmu = handle;
+}
+
+/* Runs when the importer unloads this library (or at exit): see the head of this file. */
+__attribute__((destructor)) static void unload(void)
+{
+    if (pythonfmu && owns_python)
+        dlclose(pythonfmu);
 }
 
 static fmi2Status not_fatal(fmi2Status status)
@@ -177,7 +196,13 @@ void fmi2FreeInstance(fmi2Component c)
         return;
     Instance *in = c;
     in->inputs = in->outputs = in->stale = NULL; /* they die with the Python slave */
-    lib.fmi2FreeInstance(in->inner); /* may still log, through c */
+    /* pythonfmu (<= 0.7.0) destroys an instance's logger before the instance, whose destructor then
+     * hands the messages still queued (logged since the last call into Python: by the slave's
+     * constructor, when an importer frees an instance it never initialised) to the freed logger,
+     * a call through a dangling vtable. A read of no variables delivers them while it lives. */
+    fmi2Real none;
+    lib.fmi2GetReal(in->inner, NULL, 0, &none);
+    lib.fmi2FreeInstance(in->inner);
     free(c);
 }
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 
 from ._jit import njit
+from .contract import INPUT, OUTPUT, Component, Port
 from .params import Param
 
 # Eq. 5 and Eq. 6 coefficients, highest power first, exactly as printed.
@@ -199,4 +200,42 @@ def coupling_step(inputs, c_t, k_stop, scratch, out):
 PARAMETERS = (
     Param("c_t", 2e-3, "N.m.s/rad", "torsional damping of the coupling", low=0.0),
     Param("k_stop", 5.0, "N.m/rad", "torsional stiffness beyond the fit's peak (elastomer against its stops)", low=0.0, low_open=True),
+)
+
+
+_TWIST = ("flange_a.phi", "flange_b.phi")
+_RATE = ("flange_a.w", "flange_b.w")
+_TWIST_AND_RATE = ("flange_a.phi", "flange_a.w", "flange_b.phi", "flange_b.w")
+
+COMPONENT = Component(
+    "FlexibleCoupling",
+    "coupling",
+    "Flexible coupling (paper Eq. 5-6): nonlinear torsional compliance with damping (Eq. 6) and the "
+    "axial shortening its twist produces, a modulated flow source (Eq. 5 differentiated in time)",
+    (
+        Port("flange_a.phi", INPUT, "rad", "angle of the motor-side flange"),
+        Port("flange_a.w", INPUT, "rad/s", "speed of the motor-side flange"),
+        Port("flange_b.phi", INPUT, "rad", "angle of the string-side flange"),
+        Port("flange_b.w", INPUT, "rad/s", "speed of the string-side flange"),
+        Port("flange_a.tau", OUTPUT, "N.m", "torque the coupling applies to the motor flange", depends_on=_TWIST_AND_RATE),
+        Port("flange_b.tau", OUTPUT, "N.m", "torque the coupling applies to the string top", depends_on=_TWIST_AND_RATE),
+        Port("shortening", OUTPUT, "m", "axial shortening produced by the twist (Eq. 5, offset removed, even in the twist)", depends_on=_TWIST),
+        Port("shortening_rate", OUTPUT, "m/s", "rate of the axial shortening: the modulated flow source (Eq. 5 differentiated)", depends_on=_TWIST_AND_RATE),
+        Port("twist", OUTPUT, "rad", "coupling twist flange_a.phi - flange_b.phi", depends_on=_TWIST),
+        # the linearisation of the efforts about this point (optional for a vendor coupling)
+        Port("twist_rate", OUTPUT, "rad/s", "twist rate flange_a.w - flange_b.w",
+             depends_on=_RATE, optional=True),
+        Port("stiffness", OUTPUT, "N.m/rad", "local torsional stiffness d flange_b.tau / d twist at this twist "
+             "(tangent of Eq. 6, k_stop in the stop region)", depends_on=_TWIST, optional=True),
+        Port("damping", OUTPUT, "N.m.s/rad", "d flange_b.tau / d twist rate (the damping c_t)", optional=True),
+        Port("shortening_slope", OUTPUT, "m/rad", "d shortening / d twist at this twist (odd in the twist)",
+             depends_on=_TWIST, optional=True),
+        Port("shortening_curvature", OUTPUT, "m/rad2", "d2 shortening / d twist2 at this twist (even in the twist, "
+             "0 beyond the peak)", depends_on=_TWIST, optional=True),
+        Port("drive.phi", OUTPUT, "rad", "the motor-side flange angle these outputs were evaluated at "
+             "(flange_a.phi: the expansion point)", depends_on=("flange_a.phi",), optional=True),
+        Port("drive.w", OUTPUT, "rad/s", "the motor-side flange speed these outputs were evaluated at "
+             "(flange_a.w: the expansion point)", depends_on=("flange_a.w",), optional=True),
+    ),
+    PARAMETERS,
 )

@@ -43,6 +43,7 @@ import numpy as np
 
 from . import modal  # no lazy imports in this package: an FMU's extracted copy may be deleted
 from ._jit import njit
+from .contract import INPUT, OUTPUT, Component, Port
 from .coupling import coupling_shortening, coupling_shortening_rate, coupling_transmitted_torque, partner_acceleration
 from .friction import implicit_friction
 from .params import Param, validate
@@ -1180,3 +1181,70 @@ class Drillstring:
     def energy(self) -> float:
         """Total mechanical energy [J]: kinetic + gravity + springs + contacts + platform."""
         return float(self.out[OUT["energy.kinetic"]] + self.out[OUT["energy.potential"]])
+
+
+_DRILLSTRING_OUTPUTS = {
+    "top.phi": ("rad", "string top angle"),
+    "top.w": ("rad/s", "string top angular speed (the rotary speed measurement)"),
+    "top.z": ("m", "string top depth from the static operating point"),
+    "top.v": ("m/s", "string top axial velocity (down)"),
+    "platform.z": ("m", "platform displacement from its static position (down)"),
+    "platform.v": ("m/s", "platform velocity (down)"),
+    "platform.a": ("m/s2", "platform axial acceleration (down), mean over the step: the rig-floor accelerometer"),
+    "top.a_lat": ("m/s2", "lateral acceleration of the top segment along the rig's x axis, mean over the step (rotary-table accelerometer)"),
+    "bit_joint.Fx": ("N", "bit joint shear force, string-fixed x"),
+    "bit_joint.Fy": ("N", "bit joint shear force, string-fixed y"),
+    "bit_joint.Fz": ("N", "bit joint axial force, tension positive"),
+    "bit_joint.Mx": ("N.m", "bit joint bending moment about string-fixed x"),
+    "bit_joint.My": ("N.m", "bit joint bending moment about string-fixed y"),
+    "bit_joint.Mz": ("N.m", "bit joint torque about the string axis"),
+    "bit.w": ("rad/s", "downhole truth: bit angular speed"),
+    "bit.phi": ("rad", "downhole truth: bit angle"),
+    "bit.z": ("m", "downhole truth: height of the bit's bottom above the base reference"),
+    "bit.contact_force": ("N", "downhole truth: bit-base contact force (the dynamic weight on bit)"),
+    "bit.x": ("m", "downhole truth: lateral position of the bit's axis, x"),
+    "bit.y": ("m", "downhole truth: lateral position of the bit's axis, y"),
+    "bit.locked": ("1", "downhole truth: 1 while the bit is locked against a cam cliff face (the stick phase), else 0"),
+    "energy.kinetic": ("J", "kinetic energy of string, bit and platform"),
+    "energy.potential": ("J", "potential energy: gravity, springs, contact penalties, preload"),
+}
+_SEGMENT_OUTPUTS = {
+    "x": ("m", "downhole truth: lateral x of segment {j}'s lower end (0 beyond n_segments)"),
+    "y": ("m", "downhole truth: lateral y of segment {j}'s lower end (0 beyond n_segments)"),
+    "wall_force": ("N", "downhole truth: wall contact force at segment {j}'s lower end (0 beyond n_segments)"),
+}
+
+
+def _drillstring_ports() -> tuple[Port, ...]:
+    """Inputs, then outputs in the order of the kernel's output vector (so no copy is needed)."""
+    ports = [
+        Port("top.tau", INPUT, "N.m", "torque acting on the string top about the vertical (clockwise positive)"),
+        Port("top.shortening", INPUT, "m", "axial shortening of the coupling between platform and string top"),
+        Port("top.shortening_rate", INPUT, "m/s", "rate of the coupling's axial shortening (flow source), also used to follow it through a step"),
+        # the coupling's linearisation: 0 slopes (the start values) hold top.tau over the step
+        Port("top.stiffness", INPUT, "N.m/rad", "coupling stiffness d top.tau / d twist at the communication point "
+             "(0: torque held over the step)"),
+        Port("top.damping", INPUT, "N.m.s/rad", "coupling damping d top.tau / d twist rate at the communication point"),
+        Port("top.shortening_slope", INPUT, "m/rad", "d top.shortening / d twist at the communication point"),
+        Port("top.shortening_curvature", INPUT, "m/rad2", "d2 top.shortening / d twist2 at the communication point"),
+        Port("top.twist", INPUT, "rad", "coupling twist at the communication point (motor-side angle - top angle)"),
+        Port("top.twist_rate", INPUT, "rad/s", "coupling twist rate at the communication point"),
+        Port("top.drive_phi", INPUT, "rad", "motor-side flange angle at the communication point, extrapolated "
+             "with top.drive_w and its change since the last communication point through the step"),
+        Port("top.drive_w", INPUT, "rad/s", "motor-side flange speed at the communication point"),
+    ]
+    ports += [Port(name, OUTPUT, *_DRILLSTRING_OUTPUTS[name]) for name in OUT_NAMES]
+    for j in range(1, MAX_SEGMENTS + 1):
+        ports += [Port(f"segment[{j}].{field}", OUTPUT, unit, text.format(j=j))
+                  for field, (unit, text) in _SEGMENT_OUTPUTS.items()]
+    return tuple(ports)
+
+
+COMPONENT = Component(
+    "Drillstring",
+    "drillstring",
+    "Lumped-segment 3D bond-graph drillstring (Newton-Euler, body-fixed frames) with platform, "
+    "wellbore contact with Stribeck friction, rubber-skinned holder region and cam bit (chatter mechanism)",
+    _drillstring_ports(),
+    PARAMETERS,
+)

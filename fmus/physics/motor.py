@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 
 from ._jit import njit
+from .contract import INPUT, OUTPUT, Component, Port
 from .coupling import partner_acceleration
 from .params import Param
 
@@ -145,3 +146,26 @@ def no_load_speed(p: dict, v: float) -> float:
 def stall_torque(p: dict, v: float) -> float:
     """Output torque [N.m] at zero speed with supply ``v`` [V]."""
     return p["eta"] * p["ratio"] * p["k"] * v / p["R"]
+
+
+COMPONENT = Component(
+    "Motor",
+    "motor",
+    "DC gear motor: armature R-L circuit, torque/back-emf constant, rotor inertia and viscous loss, gear ratio and efficiency",
+    (
+        Port("v", INPUT, "V", "supply voltage; its sign sets the direction (positive: clockwise seen from above)", 12.0),
+        Port("flange.tau", INPUT, "N.m", "torque acting on the motor at its output flange"),
+        # the load's expansion about the communication point: 0 (the start values) hold flange.tau
+        Port("flange.stiffness", INPUT, "N.m/rad", "stiffness of the load at the flange, -d flange.tau / d flange.phi, "
+             "at the communication point (0 with flange.damping 0: flange.tau held over the step)", optional=True),
+        Port("flange.damping", INPUT, "N.m.s/rad", "damping of the load at the flange, -d flange.tau / d flange.w, "
+             "at the communication point", optional=True),
+        Port("flange.twist_rate", INPUT, "rad/s", "flange speed minus the speed of the load's far end at the "
+             "communication point (the far end is extrapolated with that speed and its change since the "
+             "last communication point through the step)", optional=True),
+        Port("flange.w", OUTPUT, "rad/s", "output flange angular speed"),
+        Port("flange.phi", OUTPUT, "rad", "output flange angle"),
+        Port("i", OUTPUT, "A", "armature current"),
+    ),
+    PARAMETERS,
+)

@@ -1,12 +1,13 @@
 """The FMI 2.0 co-simulation wrapper shared by the three FMUs (the only module here using pythonfmu).
 
-A :class:`PhysicsSlave` registers its component's parameters and ports from the tables in
-:mod:`.ports` and delegates everything else to a small physics adapter: the FMU classes in
+A :class:`PhysicsSlave` registers its component's parameters and ports from its table (a
+:class:`~.contract.Component`, declared beside the physics) and delegates everything else to a small physics adapter: the FMU classes in
 ``fmus/wrappers`` are a few lines each.
 """
 
 from __future__ import annotations
 
+import _ctypes
 import ctypes
 import functools
 import json
@@ -22,7 +23,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from ._jit import HAVE_NUMBA
 from .params import validate
-from .ports import Component
+from .contract import Component
 
 VERSION = "0.1.0"
 
@@ -33,7 +34,7 @@ class FmuError(RuntimeError):
 
 
 class PhysicsSlave(Fmi2Slave):
-    """Base FMU: parameters and ports from a :class:`~.ports.Component`, physics from ``make_model``.
+    """Base FMU: parameters and ports from a :class:`~.contract.Component`, physics from ``make_model``.
 
     Subclasses set ``component`` and implement ``make_model(params)``, ``step(t, h)`` (or,
     instead, ``step_outputs(t, h)``: the step and its outputs in one call), ``output_array()`` (the
@@ -165,9 +166,19 @@ class PhysicsSlave(Fmi2Slave):
         library = os.path.join(os.path.dirname(os.path.abspath(self.resources)), "binaries", "linux64",
                                self.component.model_identifier + ".so")
         try:  # the library that is running this instance: already loaded, never load another
-            attach = ctypes.CDLL(library, mode=os.RTLD_NOLOAD | os.RTLD_NOW).drilltwin_attach
-        except (OSError, AttributeError):
+            shim = ctypes.CDLL(library, mode=os.RTLD_NOLOAD | os.RTLD_NOW)
+        except OSError:
             return False
+        try:
+            return self._attach(shim.drilltwin_attach)
+        except AttributeError:
+            return False
+        finally:
+            # ctypes never lets a library go: give back the reference this lookup took, so that the
+            # library unloads when its importer unloads it (status_shim.c finalises Python then)
+            _ctypes.dlclose(shim._handle)
+
+    def _attach(self, attach) -> bool:
         ins = sorted(self._input_pos, key=self._input_pos.get)
         outs = sorted(self._output_pos, key=self._output_pos.get)
         for vrs in (ins, outs):

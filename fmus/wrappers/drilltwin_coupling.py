@@ -1,13 +1,20 @@
 """FlexibleCoupling.fmu: the paper's Eq. 5-6 compliance between motor and string (no states)."""
 
-import numpy as np
+import drilltwin_physics
 
-from drilltwin_physics import coupling, ports
-from drilltwin_physics.slave import PhysicsSlave
+drilltwin_physics.adopt(__file__)
+
+from drilltwin_physics.requirements import required  # noqa: E402 (after adopt)
+
+with required("FlexibleCoupling"):
+    import numpy as np
+
+    from drilltwin_physics import coupling
+    from drilltwin_physics.slave import PhysicsSlave
 
 
 class DrilltwinCoupling(PhysicsSlave):
-    component = ports.COUPLING
+    component = coupling.COMPONENT
 
     def make_model(self, params):
         self.p = params

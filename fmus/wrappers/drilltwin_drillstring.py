@@ -1,13 +1,20 @@
 """Drillstring.fmu: the lumped-segment 3D bond graph of string, bit, wellbore and platform."""
 
-import numpy as np
+import drilltwin_physics
 
-from drilltwin_physics import drillstring, ports
-from drilltwin_physics.slave import PhysicsSlave
+drilltwin_physics.adopt(__file__)
+
+from drilltwin_physics.requirements import required  # noqa: E402 (after adopt)
+
+with required("Drillstring"):
+    import numpy as np
+
+    from drilltwin_physics import drillstring
+    from drilltwin_physics.slave import PhysicsSlave
 
 
 class DrilltwinDrillstring(PhysicsSlave):
-    component = ports.DRILLSTRING  # its outputs are in the order of the kernel's output vector
+    component = drillstring.COMPONENT  # its outputs are in the order of the kernel's output vector
 
     def make_model(self, params):
         return drillstring.Drillstring(params)

@@ -2,17 +2,24 @@
 
 import math
 
-import numpy as np
+import drilltwin_physics
 
-from drilltwin_physics import motor, ports
-from drilltwin_physics.slave import PhysicsSlave
+drilltwin_physics.adopt(__file__)
+
+from drilltwin_physics.requirements import required  # noqa: E402 (after adopt)
+
+with required("Motor"):
+    import numpy as np
+
+    from drilltwin_physics import motor
+    from drilltwin_physics.slave import PhysicsSlave
 
 #: The outputs (flange.w, flange.phi, i) in the state vector (i, w, phi).
 _OUTPUTS_IN_STATE = np.array([1, 2, 0])
 
 
 class DrilltwinMotor(PhysicsSlave):
-    component = ports.MOTOR
+    component = motor.COMPONENT
 
     def make_model(self, params):
         self.p = params

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fmus.physics import modal
+from fmus.physics import modal, rod_theory
 from fmus.physics.drillstring import N_U, OUT, P_RF, Drillstring
 
 FREE = dict(top_clamped=1, gravity=0.0, cam_stiffness=0.0, wall_stiffness=0.0, rubber_stiffness=0.0, wob=0.0)
@@ -18,8 +18,8 @@ def rel(a, b):
 @pytest.fixture(scope="module")
 def theory():
     p = Drillstring(FREE).p
-    return dict(axial=modal.rod_axial_frequencies(p, 2), torsional=modal.rod_torsional_frequencies(p, 2),
-                bending=modal.beam_bending_frequencies(p, 1))
+    return dict(axial=rod_theory.rod_axial_frequencies(p, 2), torsional=rod_theory.rod_torsional_frequencies(p, 2),
+                bending=rod_theory.beam_bending_frequencies(p, 1))
 
 
 @pytest.fixture(scope="module")
@@ -32,9 +32,9 @@ def test_theory_reduces_to_textbook_values():
     p = dict(Drillstring(FREE).p, bit_mass=1e-12, bit_length=1e-9, bit_radius=1e-9)
     r = p["diameter"] / 2
     fb = 1.87510407**2 / (2 * math.pi * p["length"] ** 2) * math.sqrt(p["E"] * r**2 / 4 / p["rho"])
-    assert modal.beam_bending_frequencies(p, 1)[0] == pytest.approx(fb, rel=1e-5)
+    assert rod_theory.beam_bending_frequencies(p, 1)[0] == pytest.approx(fb, rel=1e-5)
     c = math.sqrt(p["E"] / p["rho"])
-    assert modal.rod_axial_frequencies(p, 2) == pytest.approx(
+    assert rod_theory.rod_axial_frequencies(p, 2) == pytest.approx(
         [c / (4 * p["length"]), 3 * c / (4 * p["length"])], rel=1e-6)
 
 
@@ -52,7 +52,7 @@ def test_nine_segments_match_continuous_rod(modes, theory):
 def test_frequencies_converge_with_segments(modes, theory):
     for family, k in (("axial", 1), ("torsional", 1), ("bending", 2)):
         # the second axial/torsional mode; the second bending pair (modes come in x/y pairs)
-        target = theory[family][k] if family != "bending" else modal.beam_bending_frequencies(
+        target = theory[family][k] if family != "bending" else rod_theory.beam_bending_frequencies(
             Drillstring(FREE).p, 2)[1]
         errs = [rel(modes[n][family][k], target) for n in (9, 18, 36)]
         assert errs[0] > errs[1] > errs[2], (family, errs)
