@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+from classifiers import DEFAULT_WINDOW_S
 from fmus.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -43,7 +44,9 @@ def register(subparsers) -> None:
                        help="covariance type (default diag)")
     train.add_argument("--iter", type=int, default=50, help="maximum EM iterations per restart (default 50)")
     train.add_argument("--restarts", type=int, default=3, help="EM restarts per class, best kept (default 3)")
-    train.add_argument("--window", type=_positive, default=20.0, help="classification window, s (default 20)")
+    train.add_argument("--window", type=_positive, default=DEFAULT_WINDOW_S,
+                       help=f"classification window, s (default {DEFAULT_WINDOW_S:g}; every run must hold one after "
+                            "its start-up)")
     train.add_argument("--frame", type=_positive, default=0.25, help="feature frame, s (default 0.25)")
     train.add_argument("--daq-copies", type=int, default=0,
                        help="also train on N copies of every run recorded through the DAQ model (default 0)")
@@ -87,7 +90,7 @@ def train_command(args: argparse.Namespace) -> int:
     """Train a bank on ``--data`` and write it to ``--out``."""
     from tqdm import tqdm
 
-    from classifiers.hmm_bank import HMMBank
+    from classifiers.hmm_bank import HMMBank, RunsTooShort
     from classifiers.measurements import drop_settle, read_manifest, read_measurements
     from classifiers.plots import plot_training_curves
     from fmus.files import check_output_dir
@@ -104,6 +107,10 @@ def train_command(args: argparse.Namespace) -> int:
                        n_restarts=args.restarts, window_s=args.window, frame_s=args.frame, daq_copies=args.daq_copies, n_jobs=args.jobs,
                        random_state=args.seed)
         bank.fit(tables, list(runs["label"]), run_names=names, progress=sys.stderr.isatty())
+    except RunsTooShort as exc:
+        longest_settle = float(runs["settle"].max())
+        raise InputError(f"{exc}; train with --window {exc.available_s:g}, or generate the set again with "
+                         f"--duration {longest_settle + exc.window_s:g}") from exc
     except ValueError as exc:
         if isinstance(exc, InputError):
             raise

@@ -47,9 +47,19 @@ from fmus.errors import InputError
 class TooShort(InputError):
     """A measurement shorter than one window: a complete file is refused, a growing one waited for."""
 
+
+class RunsTooShort(ValueError):
+    """Training runs shorter than the bank's window; ``available_s`` is what the shortest holds."""
+
+    def __init__(self, run: str, available_s: float, window_s: float):
+        super().__init__(f"{run}: {available_s:.4g} s of data, shorter than one {window_s:g} s window")
+        self.available_s = available_s
+        self.window_s = window_s
+
 from classifiers import calibration
 from classifiers.baseline import baseline_proba, fit_baseline, window_summary
 from classifiers.daq import DAQSettings, acquire
+from classifiers import DEFAULT_WINDOW_S
 from classifiers.features import FEATURE_NAMES, FrameSettings, frame_features, window_starts
 from classifiers.labels import CLASSES, UNKNOWN, check_label
 from classifiers.measurements import check_measurements, sample_rate
@@ -367,7 +377,7 @@ class HMMBank:
 
     def __init__(self, n_states: int = 4, n_mix: int = 2, covariance_type: str = "diag", n_iter: int = 50,
                  tol: float = 1e-2, n_restarts: int = 3, covariance_floor: float = 1e-2, frame_s: float = 0.25,
-                 window_s: float = 20.0, calibration_folds: int = 4, unknown_sigma: float = 5.0,
+                 window_s: float = DEFAULT_WINDOW_S, calibration_folds: int = 4, unknown_sigma: float = 5.0,
                  mean_dwell_s: float = 30.0, daq_copies: int = 0, n_jobs: int = 2, random_state: int = 0):
         self.n_states = n_states
         self.n_mix = n_mix
@@ -457,9 +467,9 @@ class HMMBank:
                     names.append(f"{names[i]} (DAQ copy)")
                     groups.append(i)
         frames = [frame_features(t, settings) for t in tqdm(tables, desc="features", disable=not progress, unit="run")]
-        for i, f in enumerate(frames):
-            if len(f) < window_frames:
-                raise ValueError(f"{names[i]}: {len(f) * self.frame_s:.3g} s of data, shorter than one {self.window_s} s window")
+        shortest = int(np.argmin([len(f) for f in frames]))
+        if len(frames[shortest]) < window_frames:
+            raise RunsTooShort(names[shortest], len(frames[shortest]) * self.frame_s, self.window_s)
         y_idx = np.array([classes.index(label) for label in labels])
         folds = self._folds(y_idx, np.array(groups), classes, np.random.default_rng(split_seq))
         n_folds = int(folds.max()) + 1

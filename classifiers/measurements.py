@@ -44,6 +44,13 @@ def _row_name(source: str, index: int) -> str:
     return f"row {index}"
 
 
+def _not_a_number(value: object) -> str:
+    """What is wrong with a cell, shown as the user wrote it (a text cell is never passed to float)."""
+    if isinstance(value, (int, float, np.number)) and not isinstance(value, bool):
+        return f"value {float(value)!r} is not a finite number"
+    return f"value {str(value)!r} is not a number"
+
+
 def read_table(path: Path) -> pd.DataFrame:
     """Read a CSV or Parquet file into a DataFrame, raising InputError if it cannot be read."""
     path = Path(path)
@@ -98,7 +105,7 @@ def check_measurements(df: pd.DataFrame, source: str = "input") -> pd.DataFrame:
         bad = ~np.isfinite(col)
         if bad.any():
             i = int(np.argmax(bad))
-            raise InputError(f"{source}: column {name!r} {_row_name(source, i)}: value {float(df[name].iloc[i])!r} is not a finite number")
+            raise InputError(f"{source}: column {name!r} {_row_name(source, i)}: {_not_a_number(df[name].iloc[i])}")
         values[name] = col
     time = values[TIME.name]
     step = np.diff(time)

@@ -11,9 +11,10 @@ Two kinds of rejected window are told apart.  A sensor fault makes the condition
 the neighbours say, so those windows are decoded towards ``UNKNOWN``.  A window the models find
 unlikely is either an untrained condition or a window straddling a change of condition (half one
 condition, half the next); a change produces at most about ``window / hop`` such windows in a row.
-A longer stretch is ``UNKNOWN``; a shorter one carries no evidence of its own (mixed windows
-score badly under every model) and is split at its middle between the conditions on either side,
-the middle window being the one centred on the change.
+A longer stretch is ``UNKNOWN``, and so is one with no valid window beside it; a shorter one next
+to a valid window carries no evidence of its own (mixed windows score badly under every model) and
+is split at its middle between the conditions on either side, the middle window being the one
+centred on the change.
 """
 
 from __future__ import annotations
@@ -121,12 +122,17 @@ def condition_timeline(
     emission[:, :n_classes] = log_posterior
     emission[:, n_classes] = np.log(RULED_OUT)
     faulty = np.asarray(faulty, dtype=bool)
+    unlikely = np.asarray(unlikely, dtype=bool)
     longest_change = int(np.ceil(window_s / hop)) + 1
-    stretches = _stretches(np.asarray(unlikely, dtype=bool))
-    changes = [(a, b) for a, b in stretches if b - a <= longest_change]
+    valid = ~(faulty | unlikely)
+    stretches = _stretches(unlikely)
+    # A change lies between conditions: a short stretch with no valid window beside it (a recording
+    # every window of which is rejected) has no condition to take and is UNKNOWN like a long one.
+    changes = [(a, b) for a, b in stretches
+               if b - a <= longest_change and ((a > 0 and valid[a - 1]) or (b < n_windows and valid[b]))]
+    faulty = faulty.copy()
     for a, b in stretches:
-        if b - a > longest_change:
-            faulty = faulty.copy()
+        if (a, b) not in changes:
             faulty[a:b] = True
     emission[faulty, :n_classes] = np.log(RULED_OUT) + log_posterior[faulty]
     emission[faulty, n_classes] = 0.0

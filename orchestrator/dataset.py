@@ -309,6 +309,18 @@ def check_resumable(spec: DatasetSpec, out: Path) -> None:
                          "give the same settings to complete it, or another --out")
 
 
+def warn_short_for_training(duration: float, settle: float) -> None:
+    """Warn when runs of ``duration`` s hold less than ``drilltwin train``'s default window after
+    their ``settle`` s start-up (which train leaves out): the set would be made, then refused."""
+    from classifiers import DEFAULT_WINDOW_S
+
+    usable = duration - settle
+    if usable < DEFAULT_WINDOW_S:
+        log.warning("runs of %g s hold %g s after their %g s start-up, shorter than the %g s window `drilltwin train` "
+                    "uses by default: train with --window %g, or use --duration %g", duration, usable, settle,
+                    DEFAULT_WINDOW_S, usable, settle + DEFAULT_WINDOW_S)
+
+
 def generate(spec: DatasetSpec, workers: int | None = None, scheduler: str | None = None,
              progress: bool = True) -> pd.DataFrame:
     """Generate (or complete) the dataset ``spec``; returns the manifest."""
@@ -318,6 +330,7 @@ def generate(spec: DatasetSpec, workers: int | None = None, scheduler: str | Non
     scenarios = {c: get_scenario(c) for c in spec.classes}  # unknown names fail before any work
     for s in scenarios.values():
         check_duration(s, spec.duration)
+    warn_short_for_training(spec.duration, max(s.settle for s in scenarios.values()))
     names = {c: s.name for c, s in scenarios.items()}
     out = Path(spec.out)
     check_resumable(spec, out)

@@ -52,6 +52,14 @@ def test_non_finite_value(capsys, model_dir, run, tmp_path, bad):
     assert "np.float64" not in err
 
 
+@pytest.mark.parametrize("column", ["motor_current", "time"])
+def test_text_in_a_numeric_column(capsys, model_dir, run, tmp_path, column):
+    run = run.astype({column: object})
+    run.loc[321, column] = "abc"
+    code, _, err = _classify(capsys, model_dir, run, tmp_path / "m.csv")
+    _assert_one_line_error(code, err, f"'{column}'", "line 323", "value 'abc' is not a number")
+
+
 def test_non_monotonic_time(capsys, model_dir, run, tmp_path):
     run.loc[500, "time"] = run.loc[498, "time"]
     code, _, err = _classify(capsys, model_dir, run, tmp_path / "m.csv")

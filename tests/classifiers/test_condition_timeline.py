@@ -48,6 +48,29 @@ def test_unlikely_windows_bridged_only_as_long_as_a_change():
     assert labels == ["NORMAL", UNKNOWN, "NORMAL"]
 
 
+def test_every_window_unlikely_is_unknown():
+    # The demo's case: a 12 s recording under a 6 s model, hop 1.5 s, five windows all below their
+    # thresholds; five is no more than a change's ceil(6 / 1.5) + 1, but there is no condition beside them.
+    classes = ("SS-H", "NORMAL")
+    n = 5
+    post = np.tile([0.7, 0.3], (n, 1))
+    unlikely = np.ones(n, bool)
+    segments = condition_timeline(np.log(post), np.zeros(n, bool), unlikely, classes, np.arange(n) * 1.5, 6.0)
+    assert [(s.start_s, s.end_s, s.label) for s in segments] == [(0.0, 12.0, UNKNOWN)]
+
+
+def test_short_unlikely_stretch_beside_faults_only_is_unknown():
+    classes = ("BB-M", "NORMAL")
+    n = 12
+    post = np.tile([0.1, 0.9], (n, 1))
+    faulty = np.zeros(n, bool)
+    faulty[:8] = True
+    unlikely = np.zeros(n, bool)
+    unlikely[8:] = True
+    segments = condition_timeline(np.log(post), faulty, unlikely, classes, np.arange(n) * 2.0, 10.0)
+    assert [s.label for s in segments] == [UNKNOWN]
+
+
 def test_bank_timeline_finds_normal_to_bit_bounce(model_dir):
     bank = HMMBank.load(model_dir)
     first = synthetic_run("NORMAL", SEED + 7, duration=40.0)
