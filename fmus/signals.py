@@ -65,3 +65,10 @@ def segment_truth(n_segments: int) -> tuple[Signal, ...]:
                    ("drillstring", f"segment[{j}].wall_force")),
         ]
     return tuple(out)
+
+#: What the rig sets on the apparatus (the scenarios' operating point): the system's inputs, with
+#: the built-in component input each drives (where a scenario's value, e.g. ``motor.v``, goes).
+INPUTS: tuple[Signal, ...] = (
+    Signal("supply_voltage", "V", "DC motor supply voltage; its sign sets the direction (positive: clockwise seen from above)",
+           ("motor", "v")),
+)

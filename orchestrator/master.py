@@ -59,6 +59,17 @@ class Connection:
     offset: float = 0.0
 
 
+@dataclass(frozen=True)
+class Output:
+    """A system output (an SSD system's own output connector): value = factor * component.variable
+    + offset, in the output's unit."""
+
+    component: str
+    variable: str
+    factor: float = 1.0
+    offset: float = 0.0
+
+
 class _Messages:
     """FMU log messages, kept per instance for error reports."""
 
@@ -409,14 +420,26 @@ class Master:
     aliases : dict of str to dict, optional
         Per component: a name recorded under our contract -> the FMU's variable and conversion
         (``.vendor``, ``.factor``, ``.offset``), see :attr:`orchestrator.system.SystemSpec.aliases`.
+    outputs : dict of str to Output, optional
+        The system's outputs, recorded by their name.
     """
 
     def __init__(self, fmus: dict, connections: list, settings: SolverSettings = SolverSettings(),
-                 aliases: dict | None = None):
+                 aliases: dict | None = None, outputs: dict | None = None):
         self.fmus = fmus
         self.aliases = aliases or {}
+        self.outputs = outputs or {}
         self.connections = list(connections)
         self.settings = settings
+        for name, o in self.outputs.items():
+            if o.component not in fmus:
+                raise InputError(f"system output {name!r}: no component {o.component!r}")
+            v = fmus[o.component].variables.get(o.variable)
+            if v is None:
+                fmus[o.component].vr(o.variable)
+            if v.causality != "output":
+                raise InputError(f"system output {name!r} is read from {o.component}.{o.variable}, which is "
+                                 f"{a_or_an(v.causality)}, not an output")
         for c in self.connections:
             for comp, var, want in ((c.source, c.source_var, "output"), (c.target, c.target_var, "input")):
                 if comp not in fmus:
@@ -429,6 +452,18 @@ class Master:
         self.order = self._step_order()
         self.messages = _Messages()
         self.slaves: dict[str, Slave] = {}
+
+    def _source(self, key) -> Output:
+        """Where a recorded signal is read, and its conversion: a system output by its name, or a
+        (component, variable) with our contract's names on a replaced component."""
+        if isinstance(key, str):
+            if key not in self.outputs:
+                raise InputError(f"cannot record {key!r}: the system has no such output"
+                                 f" (outputs: {', '.join(self.outputs) or 'none'})")
+            return self.outputs[key]
+        comp, var = key
+        a = self.aliases.get(comp, {}).get(var)
+        return Output(comp, a.vendor, a.factor, a.offset) if a else Output(comp, var)
 
     def _feedthrough_inputs(self, comp: str) -> set:
         """Inputs of ``comp`` on which one of its outputs depends directly."""
@@ -583,17 +618,19 @@ class Master:
         ----------
         values : dict of str to dict
             Parameter and start values per component, set before initialisation.
-        record : sequence of (component, variable)
-            Signals to record on the output grid (the initial point included).
+        record : sequence of (component, variable) or str
+            Signals to record on the output grid (the initial point included): a component's
+            variable, or a system output by its name. The result is keyed by the same items.
         inputs : dict of (component, variable) to callable
             External inputs u(t) [their unit], set before every step.
         """
         s = self.settings
         values = values or {}
-        # Contract names of a replaced component: record the vendor's variable, convert at the end.
+        # System outputs and contract names of a replaced component: record the variable they are
+        # read from, convert at the end.
         keys = list(record)
-        aliased = [self.aliases.get(comp, {}).get(var) for comp, var in keys]
-        record = [(comp, a.vendor) if a else (comp, var) for (comp, var), a in zip(keys, aliased)]
+        sources = [self._source(key) for key in keys]
+        record = [(o.component, o.variable) for o in sources]
         inputs = inputs or {}
         h = s.step_size
         n_steps = int(round((stop_time - s.start_time) / h))
@@ -624,9 +661,9 @@ class Master:
             stepping(plan, rec_rows, n_steps, progress)
             time = s.start_time + np.arange(n_out) * s.output_ratio * h
             signals = {}
-            for (key, a), (comp, col) in zip(zip(keys, aliased), columns):
+            for key, o, (comp, col) in zip(keys, sources, columns):
                 x = row_of[comp][:, col]
-                signals[key] = x * a.factor + a.offset if a else x.copy()
+                signals[key] = x * o.factor + o.offset if (o.factor, o.offset) != (1.0, 0.0) else x.copy()
             return Result(time, signals)
         except BaseException:
             self.close()

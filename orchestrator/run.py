@@ -71,6 +71,7 @@ def check_values(system: SystemSpec, values: dict) -> None:
         names = {n: v for n, v in load_fmu(system.components[comp]).variables.items()
                  if v.causality in ("parameter", "input")}
         names.update(system.aliases.get(comp, {}))  # our contract's names on a vendor component
+        names.update({var: None for var in vals if system.routed_input(comp, var)})  # a system input's built-in name
         table = _BUILTIN_TABLES.get(comp)
         specs = {p.name: p for p in table.parameters} if table else {}
         for var, value in vals.items():
@@ -87,9 +88,11 @@ def check_values(system: SystemSpec, values: dict) -> None:
                 raise InputError(f"{comp}.{var} = {value!r} is not a finite number")
 
 
-def _record_list(n_segments: int):
+def _record_list(system: SystemSpec, n_segments: int):
+    """The signals of a run and what to record for each: a measurement through the system output
+    of its name when the system has one, else (and every other signal) from its source."""
     signals = MEASUREMENTS + BIT_JOINT_LOADS + TRUTH + segment_truth(n_segments)
-    return signals, [s.source for s in signals]
+    return signals, [s.name if s.name in system.outputs else s.source for s in signals]
 
 
 def run_values(system: SystemSpec, values: dict, duration: float, settings: SolverSettings | None = None,
@@ -100,7 +103,7 @@ def run_values(system: SystemSpec, values: dict, duration: float, settings: Solv
                 system.values.get("drillstring", {}).get("n_segments", 9)))
     if not 2 <= n_seg <= MAX_SEGMENTS:
         raise InputError(f"drillstring.n_segments = {n_seg} is outside [2, {MAX_SEGMENTS}]")
-    signals, record = _record_list(n_seg)
+    signals, record = _record_list(system, n_seg)
     own = master is None
     merged = system.with_values(values).values
     if own and needs_isolation(system):  # an FMU that may be instantiated once per process
@@ -112,7 +115,7 @@ def run_values(system: SystemSpec, values: dict, duration: float, settings: Solv
         finally:
             if own:
                 master.close()
-    cols = {s.name: result[s.source] for s in signals}
+    cols = {s.name: result[key] for s, key in zip(signals, record)}
 
     def table(group):
         return pd.DataFrame({TIME.name: result.time, **{s.name: cols[s.name] for s in group}})

@@ -5,14 +5,23 @@ set per component live under ``resources/``. What is honoured on reading (SSP 1.
 schemas):
 
 * connections, with ``ssc:LinearTransformation`` (factor, offset) and unit conversion between the
-  connectors' units through their ``BaseUnit`` definitions (factor, offset, exponents), applied
-  before the transformation unless ``suppressUnitConversion="true"``;
+  connectors' units through their ``BaseUnit`` definitions (factor, offset, exponents; names
+  resolved by :mod:`orchestrator.units`), applied before the transformation unless
+  ``suppressUnitConversion="true"``;
 * a connector's unit is the unit the SSD speaks in; values cross the FMU boundary in the FMU
   variable's unit, converted when the two differ (the dimensions must agree);
 * parameter bindings (``.ssv`` files or inline parameter sets) on components and on the system
   (``component.variable`` names), with values converted from their unit to the FMU variable's;
 * the default experiment, with the communication step from the Open Simulation Platform's
   ``osp:FixedStepAlgorithm`` annotation (which libcosim reads too).
+* the system's own connectors: outputs that name surface measurements
+  (:data:`fmus.signals.MEASUREMENTS`: ``motor_current``, ``rotary_speed``...) and inputs of
+  :data:`fmus.signals.INPUTS` (``supply_voltage``), each with one connection from or to a component
+  variable (units and transformation as above, the signal's unit on the system side): drilltwin
+  records the measurements through them and sends a value for an input's built-in name (a
+  scenario's ``motor.v``) where the input goes, so a component replaced in the SSD needs its
+  connections changed only. A signal the system does not declare is read or set by its built-in
+  name (archives written before the system had connectors of its own).
 
 Anything that names an element the archive or an FMU does not have is rejected with a one-line
 :class:`InputError` naming it; stricter than SSP's "ignore unmatched parameters", on purpose: a
@@ -24,17 +33,20 @@ from __future__ import annotations
 import math
 import os
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path, PurePosixPath
 from urllib.parse import unquote
 from xml.etree import ElementTree as ET
 
 from fmus.errors import InputError, a_or_an
-from fmus.physics import units as unit_table
+from fmus.physics import ports
+from fmus.physics.units import BASE
+from fmus.signals import INPUTS, MEASUREMENTS, Signal
 
 from .fmu import FmuInfo, _close_names, cache_root, check_archive, extract_once, file_sha256, load_fmu
-from .master import Connection, SolverSettings
-from .system import SystemSpec
+from .master import Connection, Output, SolverSettings
+from .system import Input, SystemSpec
+from .units import Unit, conversion, fmu_definitions, resolve
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -51,6 +63,8 @@ SSD_NAME = "SystemStructure.ssd"
 OSP_ANNOTATION = "com.opensimulationplatform"
 DRILLTWIN_ANNOTATION = "org.drilltwin.master"
 SYSTEM_NAME = "DrillTwin"
+#: The system's own connectors drilltwin knows, by kind: its inputs and the surface measurements.
+SYSTEM_SIGNALS = {"input": {s.name: s for s in INPUTS}, "output": {s.name: s for s in MEASUREMENTS}}
 
 
 def _q(tag: str) -> str:
@@ -64,42 +78,6 @@ def _num(x: float) -> str:
 
 
 # -- units --------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Unit:
-    """value in base units = factor * value + offset; ``exponents`` of kg, m, s, A, K, mol, cd, rad."""
-
-    name: str
-    exponents: tuple
-    factor: float = 1.0
-    offset: float = 0.0
-
-
-def _table_unit(name: str) -> Unit | None:
-    if name in unit_table.UNITS:
-        return Unit(name, unit_table.UNITS[name])
-    if name in unit_table.DERIVED:
-        si, factor, offset = unit_table.DERIVED[name]
-        return Unit(name, unit_table.UNITS[si], factor, offset)
-    return None
-
-
-def _fmu_units(info: FmuInfo) -> dict:
-    out = {}
-    for u in info.model_description.unitDefinitions:
-        b = u.baseUnit
-        if b is not None:
-            out[u.name] = Unit(u.name, tuple(int(getattr(b, k)) for k in unit_table.BASE),
-                               float(b.factor), float(b.offset))
-    return out
-
-
-def conversion(src: Unit, dst: Unit) -> tuple[float, float] | None:
-    """(factor, offset) taking a value in ``src`` to ``dst``; None if their dimensions differ."""
-    if src.exponents != dst.exponents:
-        return None
-    return src.factor / dst.factor, (src.offset - dst.offset) / dst.factor
-
 
 def _compose(*maps: tuple[float, float]) -> tuple[float, float]:
     """The affine map applying ``maps`` left to right."""
@@ -149,7 +127,7 @@ def _units_element(parent: ET.Element, tag: str, used: dict) -> None:
     for name in sorted(used):
         u = used[name]
         el = ET.SubElement(units, _q("ssc:Unit"), name=name)
-        attrib = {k: str(e) for k, e in zip(unit_table.BASE, u.exponents) if e}
+        attrib = {k: str(e) for k, e in zip(BASE, u.exponents) if e}
         if u.factor != 1.0:
             attrib["factor"] = _num(u.factor)
         if u.offset != 0.0:
@@ -157,11 +135,9 @@ def _units_element(parent: ET.Element, tag: str, used: dict) -> None:
         ET.SubElement(el, _q("ssc:BaseUnit"), attrib)
 
 
-def _known_unit(name: str, fmu_units: dict) -> Unit:
-    unit = fmu_units.get(name) or _table_unit(name)
-    if unit is None:
-        raise InputError(f"unit {name!r} has no BaseUnit definition (neither in the FMU nor in drilltwin's table)")
-    return unit
+def _fmu_units(info: FmuInfo) -> list:
+    """The unit definitions of ``info``, as :func:`orchestrator.units.resolve` takes them."""
+    return [(info.path.name, fmu_definitions(info.model_description))]
 
 
 def _parameter_set(comp: str, info: FmuInfo, values: dict) -> tuple[bytes, dict]:
@@ -184,7 +160,7 @@ def _parameter_set(comp: str, info: FmuInfo, values: dict) -> tuple[bytes, dict]
         p = ET.SubElement(params, _q("ssv:Parameter"), name=name)
         unit = _variable_unit(v) if v.type == "Real" else None
         if unit:
-            used[unit] = _known_unit(unit, fmu_units)
+            used[unit] = resolve(unit, fmu_units, f"{comp}.{name}")
         _type_element(p, "ssv", v.type, value, unit)
     _units_element(root, "ssv:Units", used)
     ET.indent(root)
@@ -205,13 +181,26 @@ def _fmu_entries(spec: SystemSpec) -> dict:
     return entries
 
 
-def system_structure(spec: SystemSpec, fmu_sources: dict) -> tuple[bytes, dict]:
+def _system_signal(name: str, kind: str, what: str) -> Signal:
+    """The system input or output (``kind``) ``name``: one of :data:`SYSTEM_SIGNALS`."""
+    known = SYSTEM_SIGNALS[kind]
+    if name not in known:
+        raise InputError(f"{what} {name!r} is no system {kind} drilltwin knows{_close_names(name, known)} "
+                         f"(system {kind}s: {', '.join(known)})")
+    return known[name]
+
+
+def system_structure(spec: SystemSpec, fmu_sources: dict, system_connectors: bool = True) -> tuple[bytes, dict]:
     """The SSD of ``spec`` and its parameter sets {archive path: bytes}.
 
-    ``fmu_sources`` maps each component to its FMU's path inside the archive.
+    ``fmu_sources`` maps each component to its FMU's path inside the archive; ``system_connectors``
+    False leaves out the system's own connectors and their connections (see :func:`export_ssp`).
     """
+    if not system_connectors:
+        spec = replace(spec, outputs={}, inputs={})
     infos = {comp: load_fmu(path) for comp, path in spec.components.items()}
     connected = {(c.target, c.target_var) for c in spec.connections}
+    connected |= {(i.component, i.variable) for i in spec.inputs.values()}
     for c in spec.connections:
         for comp, var in ((c.source, c.source_var), (c.target, c.target_var)):
             if comp not in infos:
@@ -220,14 +209,29 @@ def system_structure(spec: SystemSpec, fmu_sources: dict) -> tuple[bytes, dict]:
     unknown = set(spec.values) - set(infos)
     if unknown:
         raise InputError(f"values given for unknown component(s) {', '.join(sorted(unknown))}")
+    own = [("input", name, i) for name, i in spec.inputs.items()] + [("output", name, o) for name, o in spec.outputs.items()]
+    for kind, name, end in own:
+        _system_signal(name, kind, "system connector")
+        if end.component not in infos:
+            raise InputError(f"system {kind} {name!r}: no component {end.component!r}")
+        infos[end.component].vr(end.variable)
 
+    used_units, ssv_files = {}, {}
+    unit_of = {}
     root = ET.Element(_q("ssd:SystemStructureDescription"), version="1.0", name=SYSTEM_NAME,
                       generationTool="drilltwin")
     system = ET.SubElement(root, _q("ssd:System"), name=SYSTEM_NAME,
                            description="Motor + flexible coupling + drillstring co-simulation")
+    # The supply voltage and the surface measurements are the system's own connectors: any SSP tool
+    # sees them by name, and a component replaced in the SSD needs its connections changed only.
+    if own:
+        connectors = ET.SubElement(system, _q("ssd:Connectors"))
+        for kind, name, _ in own:
+            signal = _system_signal(name, kind, "system connector")
+            c = ET.SubElement(connectors, _q("ssd:Connector"), name=name, kind=kind, description=signal.description)
+            used_units[signal.unit] = resolve(signal.unit, (), f"system {kind} {name!r}")
+            _type_element(c, "ssc", "Real", unit=signal.unit)
     elements = ET.SubElement(system, _q("ssd:Elements"))
-    used_units, ssv_files = {}, {}
-    unit_of = {}
     for comp, info in infos.items():
         md = info.model_description
         fmu_units = _fmu_units(info)
@@ -246,7 +250,7 @@ def system_structure(spec: SystemSpec, fmu_sources: dict) -> tuple[bytes, dict]:
                     c.set("description", v.description)
                 unit = _variable_unit(v) if v.type == "Real" else None
                 if unit:
-                    used_units[unit] = _known_unit(unit, fmu_units)
+                    used_units[unit] = resolve(unit, fmu_units, f"{comp}.{v.name}")
                     unit_of[(comp, v.name)] = unit
                 _type_element(c, "ssc", v.type, unit=unit)
         ssv, ssv_units = _parameter_set(comp, info, spec.values.get(comp, {}))
@@ -256,18 +260,28 @@ def system_structure(spec: SystemSpec, fmu_sources: dict) -> tuple[bytes, dict]:
         bindings = ET.SubElement(el, _q("ssd:ParameterBindings"))
         ET.SubElement(bindings, _q("ssd:ParameterBinding"), source=ssv_path,
                       type="application/x-ssp-parameter-set")
-    if spec.connections:
+    # (attributes, start unit, end unit, factor, offset) of every connection
+    ends = [({"startElement": c.source, "startConnector": c.source_var, "endElement": c.target,
+              "endConnector": c.target_var}, unit_of.get((c.source, c.source_var)), unit_of.get((c.target, c.target_var)),
+             c.factor, c.offset) for c in spec.connections]
+    for kind, name, e in own:
+        unit = _system_signal(name, kind, "system connector").unit
+        if kind == "input":
+            ends.append(({"startConnector": name, "endElement": e.component, "endConnector": e.variable},
+                         unit, unit_of.get((e.component, e.variable)), e.factor, e.offset))
+        else:
+            ends.append(({"startElement": e.component, "startConnector": e.variable, "endConnector": name},
+                         unit_of.get((e.component, e.variable)), unit, e.factor, e.offset))
+    if ends:
         connections = ET.SubElement(system, _q("ssd:Connections"))
-        for c in spec.connections:
-            attrib = {"startElement": c.source, "startConnector": c.source_var,
-                      "endElement": c.target, "endConnector": c.target_var}
-            units_differ = unit_of.get((c.source, c.source_var)) != unit_of.get((c.target, c.target_var))
+        for attrib, start_unit, end_unit, factor, offset in ends:
+            units_differ = start_unit != end_unit
             if units_differ:
                 # A Connection already holds the unit conversion: the transformation is all of it.
                 attrib["suppressUnitConversion"] = "true"
             conn = ET.SubElement(connections, _q("ssd:Connection"), attrib)
-            if c.factor != 1.0 or c.offset != 0.0 or units_differ:
-                ET.SubElement(conn, _q("ssc:LinearTransformation"), factor=_num(c.factor), offset=_num(c.offset))
+            if factor != 1.0 or offset != 0.0 or units_differ:
+                ET.SubElement(conn, _q("ssc:LinearTransformation"), factor=_num(factor), offset=_num(offset))
     _units_element(root, "ssd:Units", used_units)
     s = spec.settings
     experiment = ET.SubElement(root, _q("ssd:DefaultExperiment"), startTime=_num(s.start_time),
@@ -302,16 +316,20 @@ def validate_archive(path: Path) -> None:
                          f"{' '.join(lines[1:2] or lines[:1])}") from None
 
 
-def export_ssp(spec: SystemSpec, path) -> Path:
+def export_ssp(spec: SystemSpec, path, system_connectors: bool = True) -> Path:
     """Write ``spec`` as an SSP 1.0 archive at ``path`` (atomically: temp file, validate, rename).
 
     The archive holds ``SystemStructure.ssd``, the FMUs and one parameter set per component
-    (every settable parameter of the FMU at its start value, the spec's values over them).
+    (every settable parameter of the FMU at its start value, the spec's values over them). The
+    supply voltage and the surface measurements are the system's own connectors (``spec.inputs``,
+    ``spec.outputs``), connected to the component variables that play them; ``system_connectors``
+    False leaves them out, for libcosim (as libcosimpy 0.0.6 ships it), whose SSP parser requires
+    both ends of every connection to be components.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     entries = _fmu_entries(spec)
-    ssd, ssv_files = system_structure(spec, {comp: arc for comp, (arc, _) in entries.items()})
+    ssd, ssv_files = system_structure(spec, {comp: arc for comp, (arc, _) in entries.items()}, system_connectors)
     tmp = path.with_name(f".{path.name}.part{os.getpid()}")
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
@@ -375,7 +393,7 @@ def _units(element: ET.Element | None, tag: str) -> dict:
     for u in element.findall(f"{tag}/ssc:Unit", NS):
         b = u.find("ssc:BaseUnit", NS)
         b = b.attrib if b is not None else {}
-        out[u.get("name")] = Unit(u.get("name"), tuple(int(b.get(k, 0)) for k in unit_table.BASE),
+        out[u.get("name")] = Unit(u.get("name"), tuple(int(b.get(k, 0)) for k in BASE),
                                   float(b.get("factor", 1.0)), float(b.get("offset", 0.0)))
     return out
 
@@ -385,13 +403,10 @@ class _Component:
     name: str
     info: FmuInfo
     connectors: dict  # name -> (kind, unit or None)
-    units: dict  # unit name -> Unit, as resolved for this component
+    units: list  # the unit definitions in force for this component: [(who, {name: Unit})]
 
-    def unit(self, name: str, where: str) -> Unit:
-        u = self.units.get(name) or _table_unit(name)
-        if u is None:
-            raise InputError(f"{where}: unit {name!r} has no BaseUnit definition")
-        return u
+    def unit(self, name: str, where: str, more=()) -> Unit:
+        return resolve(name, [*self.units, *more], where)
 
     def fmu_unit(self, var: str) -> str | None:
         return _variable_unit(self.info.variables[var])
@@ -420,7 +435,7 @@ def _component(el: ET.Element, folder: Path, ssp: Path, ssd_units: dict) -> _Com
         info = load_fmu(fmu)
     except InputError as exc:  # name the user's archive and the entry, not the extraction folder
         raise InputError(f"{ssp}: {what}: {str(exc).replace(str(fmu), source)}") from None
-    comp = _Component(name, info, {}, {**_fmu_units(info), **ssd_units})
+    comp = _Component(name, info, {}, [(f"{ssp.name}'s {SSD_NAME}", ssd_units), *_fmu_units(info)])
     variables = info.variables
     for c in el.findall("ssd:Connectors/ssd:Connector", NS):
         cname, kind = c.get("name"), c.get("kind")
@@ -475,12 +490,10 @@ def _value(comp: _Component, name: str, tag: str, text: str, unit: str | None, s
         if tag == "Real":
             value = float(text)
             if unit:
-                units = {**comp.units, **set_units}
                 fmu = _variable_unit(v)
                 if fmu and fmu != unit:
-                    a = units.get(unit) or _table_unit(unit)
-                    b = units.get(fmu) or _table_unit(fmu)
-                    m = conversion(a, b) if a and b else None
+                    more = [("its parameter set", set_units)]
+                    m = conversion(comp.unit(unit, where, more), comp.unit(fmu, where, more))
                     if m is None:
                         raise InputError(f"{where}: {name} = {text} {unit} cannot be converted to the FMU's unit {fmu!r}")
                     value = m[0] * value + m[1]
@@ -494,6 +507,8 @@ def _value(comp: _Component, name: str, tag: str, text: str, unit: str | None, s
                 raise ValueError(text)
             return text in ("true", "1")
         return text
+    except InputError:  # (an InputError is a ValueError: not a malformed number)
+        raise
     except ValueError:
         raise InputError(f"{where}: {name} = {text!r} is not a valid {tag}") from None
 
@@ -543,23 +558,53 @@ def _aliases(root: ET.Element, comps: dict, ssp: Path) -> dict:
     return out
 
 
-def _connection(c: ET.Element, comps: dict, ssp: Path, ssd_units: dict) -> Connection:
+class _System(_Component):
+    """The SSD system's own connectors as ends of connections, seen from inside the system: an
+    output connector takes a value in (kind "input") and an input connector gives one (kind
+    "output"), in the connector's unit, which converts to the signal's unit as a component's
+    connector does to its FMU variable's."""
+
+    def fmu_unit(self, var: str) -> str | None:
+        kind = "output" if self.connectors[var][0] == "input" else "input"
+        return SYSTEM_SIGNALS[kind][var].unit
+
+
+def _system_connectors(system: ET.Element, ssp: Path, ssd_units: dict) -> _System:
+    out = _System(system.get("name"), None, {}, [(f"{ssp.name}'s {SSD_NAME}", ssd_units)])
+    for c in system.findall("ssd:Connectors/ssd:Connector", NS):
+        name, kind = c.get("name"), c.get("kind")
+        where = f"{ssp}: system connector {name!r}"
+        if kind not in SYSTEM_SIGNALS:
+            raise InputError(f"{where}: kind {kind!r} is not supported (the system's own connectors are its "
+                             "inputs and outputs)")
+        _system_signal(name, kind, where)
+        real = c.find("ssc:Real", NS)
+        unit = real.get("unit") if real is not None else None
+        out.connectors[name] = ("input" if kind == "output" else "output", unit)
+        if unit is not None:
+            out.boundary(name, unit, where, to_fmu=True)  # checks the dimensions agree
+    return out
+
+
+def _connection(c: ET.Element, comps: dict, system: _System, ssp: Path) -> Connection | tuple:
+    """A connection between components, or (kind, name, Input or Output) for one from a system
+    input or into a system output."""
     ends = []
     for side in ("start", "end"):
         elem, conn = c.get(f"{side}Element"), c.get(f"{side}Connector")
         ends.append((elem, conn))
     label = " -> ".join(f"{e}.{n}" if e else n for e, n in ends)
     where = f"{ssp}: connection {label}"
+    comps = {**comps, None: system}
     for elem, conn in ends:
-        if elem is None:
-            raise InputError(f"{where}: connections to the system's own connectors are not supported")
         if elem not in comps:
-            raise InputError(f"{where}: no component {elem!r}{_close_names(elem, comps)}")
+            raise InputError(f"{where}: no component {elem!r}{_close_names(elem, [k for k in comps if k])}")
         if conn not in comps[elem].connectors:
-            raise InputError(f"{where}: component {elem!r} has no connector {conn!r}"
-                             f"{_close_names(conn, comps[elem].connectors)}")
+            owner = "the system" if elem is None else f"component {elem!r}"
+            raise InputError(f"{where}: {owner} has no connector {conn!r}{_close_names(conn, comps[elem].connectors)}"
+                             f"{_optional_hint(elem, conn)}")
     kinds = [comps[e].connectors[n][0] for e, n in ends]
-    if sorted(kinds) != ["input", "output"]:
+    if sorted(kinds) != ["input", "output"] or ends[0][0] is None and ends[1][0] is None:
         raise InputError(f"{where}: must join an output to an input, not {kinds[0]} to {kinds[1]}")
     (src_el, src_var), (dst_el, dst_var) = ends if kinds[0] == "output" else ends[::-1]
     src, dst = comps[src_el], comps[dst_el]
@@ -587,7 +632,21 @@ def _connection(c: ET.Element, comps: dict, ssp: Path, ssd_units: dict) -> Conne
         transform or (1.0, 0.0),
         dst.boundary(dst_var, dst.connectors[dst_var][1], where, to_fmu=True),
     )
+    if src_el is None:
+        return "input", src_var, Input(dst_el, dst_var, factor, offset)
+    if dst_el is None:
+        return "output", dst_var, Output(src_el, src_var, factor, offset)
     return Connection(src_el, src_var, dst_el, dst_var, factor, offset)
+
+
+def _optional_hint(elem: str | None, conn: str) -> str:
+    """Why a connection may name a connector the component lacks: an optional port of our
+    contract (the coupling's expansion into the motor), which a vendor FMU need not have."""
+    for contract in ports.COMPONENTS:
+        if contract.instance == elem and conn in {p.name for p in contract.ports if p.optional}:
+            return (f" ({conn!r} is an optional port of the built-in {elem}: remove the connection if the "
+                    "FMU does not take it)")
+    return ""
 
 
 def read_ssp(path) -> SystemSpec:
@@ -617,10 +676,22 @@ def read_ssp(path) -> SystemSpec:
         comp_elements[el.get("name")] = el
     if not comps:
         raise InputError(f"{path}: the system has no components")
-    if system.find("ssd:Connectors/ssd:Connector", NS) is not None:
-        raise InputError(f"{path}: system {system.get('name')!r}: system-level connectors are not supported")
-    connections = tuple(_connection(c, comps, path, ssd_units)
-                        for c in system.findall("ssd:Connections/ssd:Connection", NS))
+    own = _system_connectors(system, path, ssd_units)
+    connections, ends = [], {"input": {}, "output": {}}
+    for c in system.findall("ssd:Connections/ssd:Connection", NS):
+        joined = _connection(c, comps, own, path)
+        if isinstance(joined, Connection):
+            connections.append(joined)
+            continue
+        kind, name, end = joined
+        if name in ends[kind]:
+            raise InputError(f"{path}: system {kind} {name!r} has more than one connection "
+                             "(drilltwin reads one component variable for each)")
+        ends[kind][name] = end
+    for name, (side, _) in own.connectors.items():
+        kind = "output" if side == "input" else "input"
+        if name not in ends[kind]:
+            raise InputError(f"{path}: system {kind} {name!r} is connected to no component")
     values = {name: {} for name in comps}
     for name, comp in comps.items():
         for pname, tag, text, unit, set_units in _parameter_values(comp_elements[name], folder, path,
@@ -635,11 +706,13 @@ def read_ssp(path) -> SystemSpec:
     settings, stop = _settings(root)
     return SystemSpec(
         components={name: c.info.path for name, c in comps.items()},
-        connections=connections,
+        connections=tuple(connections),
         values={k: v for k, v in values.items() if v},
         settings=settings,
         stop_time=stop if stop is not None else SystemSpec.__dataclass_fields__["stop_time"].default,
         aliases=_aliases(root, comps, path),
+        outputs=ends["output"],
+        inputs=ends["input"],
     )
 
 

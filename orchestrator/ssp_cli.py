@@ -11,7 +11,7 @@ def _export(args) -> int:
     from .ssp import export_ssp, load_system
 
     check_output_file(args.out, (".ssp",))
-    path = export_ssp(load_system(args.system), Path(args.out))
+    path = export_ssp(load_system(args.system), Path(args.out), system_connectors=not args.no_system_connectors)
     print(path)
     return 0
 
@@ -22,12 +22,19 @@ def _show(args) -> int:
     spec = read_ssp(Path(args.file))
     s = spec.settings
     print(f"{args.file}: {len(spec.components)} components, {len(spec.connections)} connections, "
+          f"system connectors: {len(spec.inputs)} in, {len(spec.outputs)} out, "
           f"step {s.step_size:g} s ({s.method}), {s.start_time:g} .. {spec.stop_time:g} s")
     for name, path in spec.components.items():
         print(f"  {name}: {path.name}, {len(spec.values.get(name, {}))} values")
+    def transform(c):
+        return "" if (c.factor, c.offset) == (1.0, 0.0) else f"  (x {c.factor:.10g} + {c.offset:.10g})"
+
     for c in spec.connections:
-        transform = "" if (c.factor, c.offset) == (1.0, 0.0) else f"  (x {c.factor:.10g} + {c.offset:.10g})"
-        print(f"  {c.source}.{c.source_var} -> {c.target}.{c.target_var}{transform}")
+        print(f"  {c.source}.{c.source_var} -> {c.target}.{c.target_var}{transform(c)}")
+    for name, i in spec.inputs.items():
+        print(f"  system input {name} -> {i.component}.{i.variable}{transform(i)}")
+    for name, o in spec.outputs.items():
+        print(f"  {o.component}.{o.variable} -> system output {name}{transform(o)}")
     return 0
 
 
@@ -44,6 +51,10 @@ def register(subparsers) -> None:
                        description="Write the system with its FMUs inside, validated against the SSP 1.0 schemas.")
     e.add_argument("--out", required=True, metavar="FILE.ssp", help="archive to write (replaced atomically)")
     e.add_argument("--system", metavar="FILE.ssp", help="re-export this SSP instead of the built-in system")
+    e.add_argument("--no-system-connectors", action="store_true",
+                   help="leave out the system's own connectors (supply_voltage and the surface measurements) "
+                        "and their connections: libcosim (libcosimpy 0.0.6) reads only connections between "
+                        "two components")
     e.set_defaults(handler=_export)
     s = sub.add_parser("show", help="check an SSP and print its components, connections and experiment",
                        description="Read an SSP as `simulate --system` would (every check applied) and summarise it.")

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.signals import MEASUREMENTS
+
 from .scenarios import SCENARIO_DIR
 
 THRESHOLDS_FILE = SCENARIO_DIR / "_thresholds.toml"
@@ -99,12 +101,7 @@ def label_from_truth(m: dict) -> str:
 
 
 #: Surface measurements summarised per run, as (component, variable) of the built-in system.
-SURFACE_SIGNALS = {
-    "motor_current": ("motor", "i"),
-    "axial_acceleration": ("drillstring", "platform.a"),
-    "rotary_speed": ("drillstring", "top.w"),
-    "lateral_acceleration": ("drillstring", "top.a_lat"),
-}
+SURFACE_SIGNALS = {s.name: s.source for s in MEASUREMENTS}
 
 
 def monolithic_truth(values: dict, duration: float, settle: float, step_size: float = 1e-3):

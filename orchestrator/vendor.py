@@ -24,8 +24,9 @@ An entry is the vendor's variable name, or a table with ``name`` and optionally:
 ``unit``
     the vendor variable's unit: one of :data:`fmus.physics.units.UNITS` or
     :data:`~fmus.physics.units.DERIVED` (``rpm``, ``deg``, ``mA``...), or a unit the vendor FMU
-    defines with a BaseUnit. It must measure the same quantity as our port and agree with the unit
-    the vendor FMU declares for the variable. Omitted: the FMU's declared unit, else our port's.
+    defines with a BaseUnit (resolved as an SSP's units are, :mod:`orchestrator.units`). It must
+    measure the same quantity as our port and agree with the unit the vendor FMU declares for the
+    variable. Omitted: the FMU's declared unit, else our port's.
 ``factor``, ``offset``
     an explicit conversion instead of a unit (not both).
 ``sign``
@@ -49,10 +50,10 @@ from pathlib import Path
 
 from fmus.errors import InputError, a_or_an
 from fmus.physics import ports
-from fmus.physics.units import BASE, DERIVED, UNITS
 
 from .fmu import FmuInfo, load_fmu
-from .master import Connection
+from .master import Connection, Output
+from .units import Unit, conversion, fmu_definitions, resolve
 
 log = logging.getLogger(__name__)
 
@@ -162,30 +163,9 @@ def _declared_unit(variable) -> str | None:
     return unit
 
 
-def _si(unit: str, info: FmuInfo, where: str) -> tuple:
-    """(SI exponents, factor, offset) of ``unit``: value_SI = factor * value + offset."""
-    defined = {u.name: u.baseUnit for u in info.model_description.unitDefinitions if u.baseUnit is not None}
-    if unit in UNITS:
-        known = (UNITS[unit], 1.0, 0.0)
-    elif unit in DERIVED:
-        si, factor, offset = DERIVED[unit]
-        known = (UNITS[si], factor, offset)
-    else:
-        known = None
-    base = defined.get(unit)
-    if base is not None:
-        from_fmu = (tuple(getattr(base, b) for b in BASE),
-                    float(base.factor), float(base.offset))
-        if known is None:
-            return from_fmu
-        # Exponents are not compared: many tools leave rad out of BaseUnits (rad/s as s-1).
-        if not (math.isclose(known[1], from_fmu[1], rel_tol=1e-9)
-                and math.isclose(known[2], from_fmu[2], rel_tol=1e-9, abs_tol=1e-12)):
-            raise InputError(f"{where}: {info.path.name} defines unit {unit!r} with factor {from_fmu[1]:g}, "
-                             f"offset {from_fmu[2]:g}, unlike drilltwin's unit table ({known[1]:g}, {known[2]:g})")
-    if known is None:
-        raise InputError(f"{where}: unknown unit {unit!r} (use a known unit, or give factor and offset)")
-    return known
+def _unit(unit: str, info: FmuInfo, where: str) -> Unit:
+    """``unit`` as the resolver shared with the SSP reader gives it in ``info``'s context."""
+    return resolve(unit, [(info.path.name, fmu_definitions(info.model_description))], where)
 
 
 def _resolve(entry: MapEntry, want_unit: str, want_causality: str, info: FmuInfo, where: str) -> Linear:
@@ -206,13 +186,11 @@ def _resolve(entry: MapEntry, want_unit: str, want_causality: str, info: FmuInfo
         factor, offset = (entry.factor if entry.factor is not None else 1.0), (entry.offset or 0.0)
     else:
         unit = entry.unit or declared or want_unit
-        dims, f_unit, o_unit = _si(unit, info, where)
-        want_dims, f_want, o_want = _si(want_unit, info, where)
-        if dims != want_dims:
+        m = conversion(_unit(unit, info, where), _unit(want_unit, info, where))
+        if m is None:
             raise InputError(f"{where}: unit {unit!r} of {info.path.name}'s {entry.name!r} does not measure "
                              f"what {want_unit!r} measures")
-        # vendor -> SI -> our unit
-        factor, offset = f_unit / f_want, (o_unit - o_want) / f_want
+        factor, offset = m
     return Linear(entry.name, entry.sign * factor, entry.sign * offset)
 
 
@@ -295,7 +273,8 @@ def replace_component(spec, name: str, fmu: Path, mapping: Mapping):
     leaves out is dropped: the input it fed keeps its start value, e.g. the drillstring's
     coupling-expansion inputs stay 0 and the coupling torque is held over each step, and a vendor
     motor without the expansion inputs gets the torque held), and the component's values
-    (parameters and input start values, in our units) are converted onto the vendor's names. The returned
+    (parameters and input start values, in our units) are converted onto the vendor's names, and
+    the system outputs it feeds (``motor_current``) read the vendor's variable. The returned
     system's ``aliases`` keep our contract names usable: values given later through
     ``with_values`` and signals recorded by its master (``("motor", "i")``) are converted.
 
@@ -340,6 +319,22 @@ def replace_component(spec, name: str, fmu: Path, mapping: Mapping):
             # vendor = (ours - offset) / factor with ours = f source + o
             c = Connection(c.source, c.source_var, c.target, m.vendor, c.factor / m.factor, (c.offset - m.offset) / m.factor + 0.0)
         connections.append(c)
+    outputs = {}
+    for key, o in spec.outputs.items():
+        if o.component == name:
+            if o.variable not in port_maps:
+                raise InputError(f"system output {key!r}: {name}.{o.variable} is no mapped port of the {name} contract")
+            m = port_maps[o.variable]
+            o = Output(name, m.vendor, o.factor * m.factor, o.factor * m.offset + o.offset + 0.0)
+        outputs[key] = o
+    system_inputs = {}
+    for key, i in spec.inputs.items():
+        if i.component == name:
+            if i.variable not in port_maps:
+                raise InputError(f"system input {key!r}: {name}.{i.variable} is no mapped port of the {name} contract")
+            m = port_maps[i.variable]
+            i = replace(i, variable=m.vendor, factor=i.factor / m.factor, offset=(i.offset - m.offset) / m.factor + 0.0)
+        system_inputs[key] = i
     values = {}
     inputs = {p.name for p in _contract(name).inputs}
     for key, value in spec.values.get(name, {}).items():
@@ -351,4 +346,4 @@ def replace_component(spec, name: str, fmu: Path, mapping: Mapping):
     _warn_vendor_defaults(name, info, param_maps, spec.values.get(name, {}))
     return replace(spec, components={**spec.components, name: fmu}, connections=tuple(connections),
                    values={**spec.values, name: values},
-                   aliases={**spec.aliases, name: {**port_maps, **param_maps}})
+                   aliases={**spec.aliases, name: {**port_maps, **param_maps}}, outputs=outputs, inputs=system_inputs)

@@ -10,6 +10,7 @@ setting of our master; the Gauss-Seidel/Jacobi gap itself is printed, not assert
 import math
 import os
 import zipfile
+from xml.etree import ElementTree as ET
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,9 +18,10 @@ import numpy as np
 import pytest
 
 from fmus.errors import InputError
-from orchestrator.master import Connection
+from fmus.signals import INPUTS, MEASUREMENTS
+from orchestrator.master import Connection, Output
 from orchestrator.ssp import NS, export_ssp, load_system, read_ssp
-from orchestrator.system import builtin_system
+from orchestrator.system import Input, builtin_system
 from tests.conftest import LIBCOSIM_EXECUTIONS
 
 SURFACE = (("motor", "i"), ("drillstring", "platform.a"), ("drillstring", "top.w"), ("drillstring", "top.a_lat"))
@@ -50,6 +52,12 @@ def ssp_file(spec, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def libcosim_ssp_file(spec, tmp_path_factory):
+    """libcosim's SSP parser takes only connections between two components."""
+    return export_ssp(spec, tmp_path_factory.mktemp("ssp") / "system.ssp", system_connectors=False)
+
+
+@pytest.fixture(scope="module")
 def master_runs(ssp_file):
     """Our master on the exported SSP, both step orders. Also imports the FMUs' physics once, so
     the other importers in this process reuse the compiled kernels."""
@@ -74,8 +82,19 @@ def test_exported_archive_validates_and_describes_the_system(ssp_file, spec):
         assert [b.source for b in c.parameterBindings] == [f"resources/{c.name}.ssv"]
     kinds = {(c.name, k.name): k.kind for c in comps.values() for k in c.connectors}
     assert kinds[("motor", "flange.tau")] == "input" and kinds[("motor", "i")] == "output"
-    assert ("motor", "v") not in kinds  # unconnected input: its value comes from the parameter set
-    assert len(ssd.system.connections) == len(spec.connections)
+    assert kinds[("motor", "v")] == "input"  # driven by the system's supply_voltage
+    # the supply voltage and the surface measurements are the system's own connectors
+    own = [(s.name, "input") for s in INPUTS] + [(s.name, "output") for s in MEASUREMENTS]
+    assert [(k.name, k.kind) for k in ssd.system.connectors] == own
+    with zipfile.ZipFile(ssp_file) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    units_of = [r.get("unit") for r in root.findall("ssd:System/ssd:Connectors/ssd:Connector/ssc:Real", NS)]
+    assert units_of == [s.unit for s in INPUTS + MEASUREMENTS]
+    to_system = {c.endConnector: (c.startElement, c.startConnector) for c in ssd.system.connections if c.endElement is None}
+    assert to_system == {s.name: s.source for s in MEASUREMENTS}
+    from_system = {c.startConnector: (c.endElement, c.endConnector) for c in ssd.system.connections if c.startElement is None}
+    assert from_system == {s.name: s.source for s in INPUTS}
+    assert len(ssd.system.connections) == len(spec.connections) + len(INPUTS) + len(MEASUREMENTS)
     units = {u.name: u for u in ssd.units}
     assert (units["rad/s"].rad, units["rad/s"].s, units["rad/s"].m) == (1, -1, 0)
     assert (units["N.m"].kg, units["N.m"].m, units["N.m"].s) == (1, 2, -2)
@@ -91,6 +110,8 @@ def test_round_trip_keeps_connections_values_and_experiment(ssp_file, spec, tmp_
     back = read_ssp(ssp_file)
     assert all(cache_root() / "ssp" in p.parents for p in back.components.values())
     assert back.connections == spec.connections
+    assert back.outputs == spec.outputs == {s.name: Output(*s.source) for s in MEASUREMENTS}
+    assert back.inputs == spec.inputs == {s.name: Input(*s.source) for s in INPUTS}
     assert back.values["drillstring"]["bit_imbalance"] == 0.002
     assert back.values["motor"]["v"] == 12.0
     assert back.values["drillstring"]["n_segments"] == 9 and isinstance(back.values["drillstring"]["n_segments"], int)
@@ -109,22 +130,26 @@ def test_round_trip_keeps_connections_values_and_experiment(ssp_file, spec, tmp_
 def test_runs_in_fmpy_simulate_ssp(ssp_file, master_runs):
     from fmpy.ssp.simulation import simulate_ssp
 
-    result = simulate_ssp(str(ssp_file), stop_time=0.5, step_size=1e-3)
+    # the system's input drives the motor (fmpy sets every input connector from its connection)
+    result = simulate_ssp(str(ssp_file), stop_time=0.5, step_size=1e-3, input={"supply_voltage": lambda t: 12.0})
     w = result["motor.flange.w"]
     assert np.all(np.isfinite(w))
     # 12 V on the gear motor (no-load ~ 11.5 rad/s): spinning near that after 0.5 s
     assert 5.0 < w[-1] < 15.0
     assert np.all(np.isfinite(result["drillstring.top.w"]))
+    # fmpy sees the measurements by name, through the system's output connectors
+    np.testing.assert_array_equal(result["rotary_speed"], result["drillstring.top.w"])
+    np.testing.assert_array_equal(result["motor_current"], result["motor.i"])
 
 
-def test_libcosim_matches_our_master(ssp_file, master_runs):
+def test_libcosim_matches_our_master(libcosim_ssp_file, master_runs):
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.ERROR)
-    execution = CosimExecution.from_ssp_file(str(ssp_file), step_size=int(1e6))
+    execution = CosimExecution.from_ssp_file(str(libcosim_ssp_file), step_size=int(1e6))
     LIBCOSIM_EXECUTIONS.append(execution)
     observer = CosimObserver.create_time_series()
     execution.add_observer(observer)
@@ -356,7 +381,7 @@ def test_cli_exports_a_valid_archive_and_reports_bad_input(tmp_path, capsys):
     read_ssd(str(out), validate=True)
     assert main(["ssp", "show", str(out)]) == 0
     # 8 efforts and motions, 8 of the coupling's expansion into the drillstring, 3 into the motor
-    assert "19 connections" in capsys.readouterr().out
+    assert "19 connections, system connectors: 1 in, 4 out" in capsys.readouterr().out
     bad = tmp_path / "bad.ssp"
     bad.write_text("nope")
     assert main(["ssp", "show", str(bad)]) == 2
