@@ -388,3 +388,18 @@ def test_cli_exports_a_valid_archive_and_reports_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "not a zip" in err and err.count("\n") == 1
     assert not any(p.name.startswith(".cli.ssp.part") for p in tmp_path.iterdir())
+
+
+def test_an_archive_without_system_connectors_is_read_by_the_builtin_names(libcosim_ssp_file, ssp_file):
+    """Archives written before the system had connectors of its own (and libcosim's) still run:
+    the measurements are read, and a scenario's motor.v set, by their built-in names."""
+    import pandas as pd
+
+    from orchestrator.run import run_values
+
+    old, new = read_ssp(libcosim_ssp_file), read_ssp(ssp_file)
+    assert old.outputs == {} and old.inputs == {} and new.outputs and new.inputs
+    assert old.with_values({"motor": {"v": -6.0}}).values["motor"]["v"] == -6.0
+    tables = [run_values(s, {"motor": {"v": 10.0}}, 0.2)[0] for s in (old, new)]
+    assert tables[0]["motor_current"].abs().max() > 0.1
+    pd.testing.assert_frame_equal(tables[0], tables[1])
