@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "fmus.cli",
     "orchestrator.commands",
     "orchestrator.ssp_cli",
+    "orchestrator.cache_cli",
     "classifiers.cli",
     "fatigue.cli",
 )

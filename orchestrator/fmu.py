@@ -16,6 +16,8 @@ from pathlib import Path, PurePosixPath
 from fmus.errors import InputError
 from fmus.files import file_sha256
 
+from .archive import COMPLETE, check_expansion, evict, extract_checked, touch
+
 
 def cache_root() -> Path:
     """Folder for drilltwin's caches (built FMUs, extracted FMUs, FE results)."""
@@ -29,8 +31,15 @@ def _platform_folder() -> str:
     return system + bits
 
 
+def extraction_cache(kind: str) -> Path:
+    """The folder of extracted FMUs (``kind`` "FMU") or SSPs ("SSP"): one extraction per
+    archive content, bounded (:func:`orchestrator.archive.evict`)."""
+    return cache_root() / {"FMU": "extracted", "SSP": "ssp"}[kind]
+
+
 def check_archive(path: Path, kind: str = "FMU") -> zipfile.ZipFile:
-    """Open ``path`` as a zip whose every entry stays inside the extraction folder."""
+    """Open ``path`` as a zip whose every entry stays inside the extraction folder and whose
+    declared sizes stay within the extraction limits (:mod:`orchestrator.archive`)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such {kind} file")
@@ -42,21 +51,35 @@ def check_archive(path: Path, kind: str = "FMU") -> zipfile.ZipFile:
         if pure.is_absolute() or ".." in pure.parts or (pure.parts and ":" in pure.parts[0]):
             z.close()
             raise InputError(f"{path}: archive entry {name!r} escapes the extraction folder")
+    try:
+        check_expansion(z, path, kind)
+    except InputError:
+        z.close()
+        raise
     return z
 
 
-def extract_once(z: zipfile.ZipFile, path: Path, folder: Path) -> Path:
+def extract_once(z: zipfile.ZipFile, path: Path, folder: Path, kind: str = "FMU") -> Path:
     """Extract the checked archive ``z`` into ``folder`` unless a complete copy is there already:
-    into a temporary folder first, renamed when complete (a concurrent process's copy wins)."""
-    if not (folder / ".complete").exists():
-        tmp = folder.with_name(folder.name + f".part{os.getpid()}")
+    into a temporary folder first, within the extraction limits, renamed when complete (a
+    concurrent process's copy wins); then the least recently used extractions beside it are
+    evicted if the cache is over its bounds."""
+    if (folder / COMPLETE).exists():
+        touch(folder)
+        return folder
+    tmp = folder.with_name(folder.name + f".part{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        extract_checked(z, tmp, path, kind)
+        (tmp / COMPLETE).write_text(str(path))
+        tmp.rename(folder)
+    except OSError:
+        if not (folder / COMPLETE).exists():
+            raise
+        # another process won the race: use its copy
+    finally:
         shutil.rmtree(tmp, ignore_errors=True)
-        z.extractall(tmp)
-        (tmp / ".complete").write_text(str(path))
-        try:
-            tmp.rename(folder)
-        except OSError:  # another process won the race: use its copy
-            shutil.rmtree(tmp, ignore_errors=True)
+    evict(folder.parent, keep=folder)
     return folder
 
 
@@ -120,7 +143,7 @@ def load_fmu(path: Path, prefer: str = "cs") -> FmuInfo:
         if 'fmiVersion="2.0"' not in head and "fmiVersion='2.0'" not in head:
             raise InputError(f"{path}: only FMI 2.0 is supported (modelDescription.xml declares another version)")
         sha = file_sha256(path)
-        unzipdir = extract_once(z, path, cache_root() / "extracted" / sha[:20])
+        unzipdir = extract_once(z, path, extraction_cache("FMU") / sha[:20])
     try:
         md = read_model_description(str(unzipdir / "modelDescription.xml"), validate=False)
     except Exception as exc:  # fmpy raises bare exceptions on malformed XML

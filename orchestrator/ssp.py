@@ -43,7 +43,7 @@ from fmus.physics import ports
 from fmus.physics.units import BASE
 from fmus.signals import INPUTS, MEASUREMENTS, Signal
 
-from .fmu import FmuInfo, _close_names, cache_root, check_archive, extract_once, file_sha256, load_fmu
+from .fmu import FmuInfo, _close_names, check_archive, extract_once, extraction_cache, file_sha256, load_fmu
 from .master import Connection, Output, SolverSettings
 from .system import Input, SystemSpec
 from .units import Unit, conversion, fmu_definitions, resolve
@@ -348,11 +348,11 @@ def export_ssp(spec: SystemSpec, path, system_connectors: bool = True) -> Path:
 # -- read ---------------------------------------------------------------------------------------
 
 def _extract(path: Path) -> Path:
-    """Check the archive and extract it once per content hash under ``cache_root()/ssp``."""
+    """Check the archive and extract it once per content hash under ``extraction_cache("SSP")``."""
     with check_archive(path, "SSP") as z:
         if SSD_NAME not in z.namelist():
             raise InputError(f"{path}: not a valid SSP (no {SSD_NAME} at the archive root)")
-        return extract_once(z, path, cache_root() / "ssp" / file_sha256(path)[:20])
+        return extract_once(z, path, extraction_cache("SSP") / file_sha256(path)[:20], "SSP")
 
 
 def _inside(folder: Path, reference: str, what: str, ssp: Path) -> Path:
