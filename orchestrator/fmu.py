@@ -23,10 +23,34 @@ def cache_root() -> Path:
     return Path(root) if root else Path.home() / ".cache" / "drilltwin"
 
 
-def _platform_folder() -> str:
+#: The FMI versions an FMU may declare.
+FMI_VERSIONS = ("2.0", "3.0")
+#: The variable types the master exchanges as doubles: FMI 2.0's Real, FMI 3.0's Float64.
+REAL_TYPES = ("Real", "Float64")
+
+
+def _platform_folder(fmi_version: str = "2.0") -> str:
+    """The folder under ``binaries/`` holding this platform's library: FMI 2.0 names it by system
+    and word size (``linux64``), FMI 3.0 by architecture and system (``x86_64-linux``)."""
     system = {"Linux": "linux", "Darwin": "darwin", "Windows": "win"}.get(platform.system(), "linux")
     bits = "64" if platform.architecture()[0] == "64bit" else "32"
-    return system + bits
+    if fmi_version == "2.0":
+        return system + bits
+    machine = platform.machine().lower()
+    arch = "aarch64" if machine in ("aarch64", "arm64") else ("x86_64" if bits == "64" else "x86")
+    return f"{arch}-{system if system != 'win' else 'windows'}"
+
+
+def _library_suffix() -> str:
+    return {"Darwin": ".dylib", "Windows": ".dll"}.get(platform.system(), ".so")
+
+
+def _declared_version(head: str) -> str | None:
+    """The fmiVersion attribute in the first bytes of a modelDescription.xml."""
+    import re
+
+    m = re.search(r"""fmiVersion\s*=\s*["']([^"']*)["']""", head)
+    return m.group(1) if m else None
 
 
 def check_archive(path: Path, kind: str = "FMU") -> zipfile.ZipFile:
@@ -75,6 +99,11 @@ class FmuInfo:
         return {v.name: v for v in self.model_description.modelVariables}
 
     @property
+    def fmi_version(self) -> str:
+        """``"2.0"`` or ``"3.0"``."""
+        return self.model_description.fmiVersion
+
+    @property
     def interface(self):
         """The CoSimulation or ModelExchange element this FMU is used through."""
         md = self.model_description
@@ -106,7 +135,8 @@ def load_fmu(path: Path, prefer: str = "cs") -> FmuInfo:
     Raises
     ------
     InputError
-        Not a zip, no modelDescription.xml, not FMI 2.0, no binary for this platform, or an entry
+        Not a zip, no modelDescription.xml, neither FMI 2.0 nor 3.0, no binary for this platform
+        (``binaries/linux64`` in FMI 2.0, ``binaries/x86_64-linux`` in FMI 3.0), or an entry
         whose path escapes the extraction folder: one line naming the file and the reason.
     """
     from fmpy import read_model_description
@@ -117,23 +147,25 @@ def load_fmu(path: Path, prefer: str = "cs") -> FmuInfo:
         if "modelDescription.xml" not in names:
             raise InputError(f"{path}: not a valid FMU (no modelDescription.xml)")
         head = z.read("modelDescription.xml")[:2000].decode("utf-8", "replace")
-        if 'fmiVersion="2.0"' not in head and "fmiVersion='2.0'" not in head:
-            raise InputError(f"{path}: only FMI 2.0 is supported (modelDescription.xml declares another version)")
+        declared = _declared_version(head)
+        if declared not in FMI_VERSIONS:
+            raise InputError(f"{path}: only FMI 2.0 and 3.0 are supported, modelDescription.xml declares "
+                             f"fmiVersion {declared!r}")
         sha = file_sha256(path)
         unzipdir = extract_once(z, path, cache_root() / "extracted" / sha[:20])
     try:
         md = read_model_description(str(unzipdir / "modelDescription.xml"), validate=False)
     except Exception as exc:  # fmpy raises bare exceptions on malformed XML
         raise InputError(f"{path}: invalid modelDescription.xml: {exc}") from None
-    if md.fmiVersion != "2.0":
-        raise InputError(f"{path}: only FMI 2.0 is supported, this FMU is FMI {md.fmiVersion}")
+    if md.fmiVersion not in FMI_VERSIONS:
+        raise InputError(f"{path}: only FMI 2.0 and 3.0 are supported, this FMU is FMI {md.fmiVersion}")
     kinds = {"cs": md.coSimulation, "me": md.modelExchange}
     kind = prefer if kinds[prefer] is not None else ("me" if prefer == "cs" else "cs")
     if kinds[kind] is None:
         raise InputError(f"{path}: declares neither co-simulation nor model exchange")
     ident = kinds[kind].modelIdentifier
-    plat = _platform_folder()
-    ext = {"linux": ".so", "darwin": ".dylib", "win": ".dll"}[plat[:-2] if plat[-2:] in ("32", "64") else plat]
-    if not (unzipdir / "binaries" / plat / (ident + ext)).exists():
+    plat = _platform_folder(md.fmiVersion)
+    ext = _library_suffix()
+    if not (unzipdir / "binaries" / plat / (ident + ext)).is_file():
         raise InputError(f"{path}: no binary for this platform ({plat}/{ident}{ext})")
     return FmuInfo(path, sha, md, unzipdir, kind)

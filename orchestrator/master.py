@@ -1,4 +1,5 @@
-"""Fixed-step co-simulation master on fmpy's low-level FMI 2.0 API.
+"""Fixed-step co-simulation master on fmpy's low-level FMI 2.0 API (FMI 3.0 through the adapters of
+:mod:`orchestrator.fmi3`).
 
 Each FMU is extracted once and its value references resolved once; instances are reset between
 runs and freed on every path. The step order is derived from port causality: a component whose
@@ -227,11 +228,16 @@ class Slave:
         self.instantiated = True
         # The hot calls go straight to the library (fmpy's wrappers add a Python layer per call).
         dll = _hot_library(self.fmu.dll, info)
-        self._get_real = dll.fmi2GetReal
-        self._set_real = dll.fmi2SetReal
         self._do_step = dll.fmi2DoStep
         self._do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
         self._do_step.restype = ctypes.c_int
+        self._bind_values(dll)
+
+    def _bind_values(self, dll) -> None:
+        """The per-step value calls, straight from the library ``dll``: with argument conversion
+        (``_get_real``, ``_set_real``) and without (``_raw``, see :func:`_raw_calls`)."""
+        self._get_real = dll.fmi2GetReal
+        self._set_real = dll.fmi2SetReal
         for f in (self._get_real, self._set_real):
             # values as a plain address: the master passes the address of its numpy buffers
             f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t, ctypes.c_void_p]
@@ -245,6 +251,16 @@ class Slave:
             detail = self.messages.last(self.name)
             raise SimulationError(f"{self.name}: {what} failed{': ' + detail if detail else ''} ({exc})") from None
 
+    def _setter(self, vtype: str) -> tuple:
+        """(fmpy's setter, the Python type it takes) for a variable of FMI type ``vtype``."""
+        if vtype == "Real":
+            return self.fmu.setReal, float
+        if vtype in ("Integer", "Enumeration"):
+            return self.fmu.setInteger, int
+        if vtype == "Boolean":
+            return self.fmu.setBoolean, bool
+        return self.fmu.setString, bytes
+
     def set_values(self, values: dict) -> None:
         """Set parameters or inputs by name, each with the call its type needs."""
         variables = self.info.variables
@@ -252,22 +268,25 @@ class Slave:
             if name not in variables:
                 self.info.vr(name)  # raises with close names
             v = variables[name]
-            vr = [v.valueReference]
-            if v.type == "Real":
-                self._call(f"setting {name} = {value}", self.fmu.setReal, vr, [float(value)])
-            elif v.type in ("Integer", "Enumeration"):
+            setter, kind = self._setter(v.type)
+            if kind is int:
                 if float(value) != int(float(value)):
                     raise InputError(f"{self.name}.{name} must be an integer, got {value}")
-                self._call(f"setting {name} = {value}", self.fmu.setInteger, vr, [int(float(value))])
-            elif v.type == "Boolean":
-                self._call(f"setting {name} = {value}", self.fmu.setBoolean, vr, [bool(value)])
+                value = int(float(value))
+            elif kind is bytes:
+                value = str(value).encode()
             else:
-                self._call(f"setting {name}", self.fmu.setString, vr, [str(value).encode()])
+                value = kind(value)
+            self._call(f"setting {name} = {value}", setter, [v.valueReference], [value])
 
-    def initialize(self, start_time: float, values: dict) -> None:
+    def _enter_initialization(self, start_time: float, values: dict) -> None:
+        """From instantiated to initialisation mode with ``values`` set (FMI 2.0's sequence)."""
         self._call("setupExperiment", self.fmu.setupExperiment, None, start_time)
         self.set_values(values)
         self._call("enterInitializationMode", self.fmu.enterInitializationMode)
+
+    def initialize(self, start_time: float, values: dict) -> None:
+        self._enter_initialization(start_time, values)
         self._call("exitInitializationMode", self.fmu.exitInitializationMode)
 
     def real_buffers(self, names):
@@ -321,8 +340,11 @@ class Slave:
                 self.fmu.terminate()
             except Exception:
                 pass  # a failed instance may refuse terminate; freeing is what matters
-            self.fmu.fmi2FreeInstance(self.fmu.component)
+            self._free_instance()
             _release_callbacks(self._environment)
+
+    def _free_instance(self) -> None:
+        self.fmu.fmi2FreeInstance(self.fmu.component)
 
 
 @dataclass
@@ -455,14 +477,13 @@ class Master:
                              "that has integral causality") from None
 
     def _instantiate(self):
-        from .me_slave import MESlave  # (it builds on Slave)
+        from .fmi3 import slave_class  # (it builds on Slave)
 
         for name in self.order:
             if name not in self.slaves:
                 info = self.fmus[name]
                 _claim_process(name, info)
-                kind = MESlave if info.kind == "me" else Slave
-                self.slaves[name] = kind(name, info, self.messages)
+                self.slaves[name] = slave_class(info)(name, info, self.messages)
             else:
                 self.slaves[name].reset()
 

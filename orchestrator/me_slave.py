@@ -17,7 +17,7 @@ import numpy as np
 from fmus.errors import InputError, SimulationError
 
 from .fmu import FmuInfo
-from .master import Slave, _instantiate_routed, _Messages, _raw_calls
+from .master import Slave, _instantiate_routed, _Messages
 
 log = logging.getLogger(__name__)
 
@@ -28,7 +28,8 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
 class MESlave(Slave):
-    """One Model Exchange instance over fmpy's FMU2Model, with :class:`Slave`'s interface.
+    """One Model Exchange instance over fmpy's FMU2Model, with :class:`Slave`'s interface (FMI 3.0:
+    :class:`orchestrator.fmi3.MESlave3`).
 
     Parameters
     ----------
@@ -50,9 +51,10 @@ class MESlave(Slave):
     substep. State events are not located: an FMU with event indicators runs with a warning.
     """
 
-    def __init__(self, name: str, info: FmuInfo, messages: _Messages, max_step: float | None = None):
-        from fmpy.fmi2 import FMU2Model
+    #: The library's names of the integrator's hot calls: set time, set states, get derivatives.
+    _INTEGRATOR_CALLS = ("fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives")
 
+    def __init__(self, name: str, info: FmuInfo, messages: _Messages, max_step: float | None = None):
         if info.kind != "me":
             raise InputError(f"{info.path.name}: MESlave needs a model exchange FMU, this one is used as {info.kind}")
         md = info.model_description
@@ -66,16 +68,10 @@ class MESlave(Slave):
         self.name = name
         self.info = info
         self.messages = messages
-        self.fmu = FMU2Model(
-            guid=md.guid,
-            unzipDirectory=str(info.unzipdir),
-            modelIdentifier=md.modelExchange.modelIdentifier,
-            instanceName=name,
-        )
-        self._callbacks, self._environment = _instantiate_routed(self.fmu, messages)
+        self._open()
         self.instantiated = True
         self.nx = md.numberOfContinuousStates
-        self.needs_completed_step = not md.modelExchange.completedIntegratorStepNotNeeded
+        self.needs_completed_step = bool(md.modelExchange.needsCompletedIntegratorStep)
         self.x = np.zeros(self.nx)
         self._y = np.zeros(self.nx)
         self._k = np.zeros((4, self.nx))
@@ -83,25 +79,32 @@ class MESlave(Slave):
         self._pk = [self._k[j].ctypes.data_as(_DOUBLE_P) for j in range(4)]
         self.next_event_time = math.inf
         dll = self.fmu.dll
-        self._get_real = dll.fmi2GetReal
-        self._set_real = dll.fmi2SetReal
-        for f in (self._get_real, self._set_real):  # values by address, as in Slave
-            f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t, ctypes.c_void_p]
-            f.restype = ctypes.c_int
-        self._raw = _raw_calls(dll)
+        self._bind_values(dll)  # values by address, as in Slave
         # The hot calls of the integrator, straight to the library.
-        self._set_time = dll.fmi2SetTime
+        self._set_time, self._set_states, self._get_derivatives = (dll[f] for f in self._INTEGRATOR_CALLS)
         self._set_time.argtypes = [ctypes.c_void_p, ctypes.c_double]
-        self._set_states = dll.fmi2SetContinuousStates
-        self._get_derivatives = dll.fmi2GetDerivatives
         for f in (self._set_states, self._get_derivatives, self._set_time):
             f.restype = ctypes.c_int
         self._set_states.argtypes = self._get_derivatives.argtypes = [ctypes.c_void_p, _DOUBLE_P, ctypes.c_size_t]
 
+    def _open(self) -> None:
+        """Instantiate the FMU as ``self.fmu`` (fmpy's FMU2Model), its messages to the master's sink."""
+        from fmpy.fmi2 import FMU2Model
+
+        self.fmu = FMU2Model(
+            guid=self.info.model_description.guid,
+            unzipDirectory=str(self.info.unzipdir),
+            modelIdentifier=self.info.model_description.modelExchange.modelIdentifier,
+            instanceName=self.name,
+        )
+        self._callbacks, self._environment = _instantiate_routed(self.fmu, self.messages)
+
+    def _update_discrete_states(self) -> tuple:
+        """(update needed, terminate, nominals changed, values changed, next event time defined, its time)."""
+        return self._call("newDiscreteStates", self.fmu.newDiscreteStates)
+
     def initialize(self, start_time: float, values: dict) -> None:
-        self._call("setupExperiment", self.fmu.setupExperiment, None, start_time)
-        self.set_values(values)
-        self._call("enterInitializationMode", self.fmu.enterInitializationMode)
+        self._enter_initialization(start_time, values)
         self._call("exitInitializationMode", self.fmu.exitInitializationMode)
         self.time = start_time
         self._event_iteration()
@@ -109,7 +112,7 @@ class MESlave(Slave):
     def _event_iteration(self) -> None:
         """In event mode: iterate to a fixed point, then back to continuous time with fresh states."""
         while True:
-            needed, terminate, _, _, time_defined, time = self._call("newDiscreteStates", self.fmu.newDiscreteStates)
+            needed, terminate, _, _, time_defined, time = self._update_discrete_states()
             if terminate:
                 raise SimulationError(f"{self.name}: the FMU asked to terminate at t = {self.time:.6g} s: "
                                       f"{self.messages.last(self.name)}")

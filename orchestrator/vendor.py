@@ -51,7 +51,7 @@ from fmus.errors import InputError, a_or_an
 from fmus.physics import ports
 from fmus.physics.units import BASE, DERIVED, UNITS
 
-from .fmu import FmuInfo, load_fmu
+from .fmu import REAL_TYPES, FmuInfo, load_fmu
 from .master import Connection
 
 log = logging.getLogger(__name__)
@@ -196,8 +196,8 @@ def _resolve(entry: MapEntry, want_unit: str, want_causality: str, info: FmuInfo
         raise InputError(f"{where}: {info.path.name} has no variable {entry.name!r}{_close_names(entry.name, info.variables)}")
     if variable.causality != want_causality:
         raise InputError(f"{where}: {info.path.name}'s {entry.name!r} is {a_or_an(variable.causality)}, not a {want_causality}")
-    if variable.type != "Real":
-        raise InputError(f"{where}: {info.path.name}'s {entry.name!r} is {variable.type}, not Real")
+    if variable.type not in REAL_TYPES:
+        raise InputError(f"{where}: {info.path.name}'s {entry.name!r} is {variable.type}, not Real (FMI 3.0: Float64)")
     declared = _declared_unit(variable)
     if entry.unit is not None and declared is not None and entry.unit != declared:
         raise InputError(f"{where}: the map gives unit {entry.unit!r} but {info.path.name} declares "
