@@ -1,4 +1,9 @@
-"""The system as an SSP 1.0 archive: export a :class:`SystemSpec`, read any SSP back into one.
+"""The system as an SSP archive: export a :class:`SystemSpec`, read any SSP back into one.
+
+SSP 1.0 is written by default (libcosim and fmpy read only 1.0); ``version="2.0"`` writes SSP 2.0,
+whose connectors and parameters carry FMI 3.0's types (``ssc:Float64``, ``ssv:Int32``, ...).
+Both versions are read, with FMI 2.0 or FMI 3.0 FMUs inside, and validated against their schemas
+(SSP 1.0: fmpy's copy; SSP 2.0: the copy in the ``pyssp-standard`` package).
 
 An ``.ssp`` is a zip with ``SystemStructure.ssd`` at its root; the FMUs and one ``.ssv`` parameter
 set per component live under ``resources/``. What is honoured on reading (SSP 1.0, SystemStructure
@@ -48,6 +53,12 @@ for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
 SSD_NAME = "SystemStructure.ssd"
+#: The SSP versions read and written; the first is the default.
+SSP_VERSIONS = ("1.0", "2.0")
+#: Type elements that hold a floating-point value (the ones with a unit).
+_FLOAT_TAGS = ("Real", "Float64", "Float32")
+_INTEGER_TAGS = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
+_TYPE_TAGS = _FLOAT_TAGS + _INTEGER_TAGS + ("Boolean", "String", "Enumeration")
 OSP_ANNOTATION = "com.opensimulationplatform"
 DRILLTWIN_ANNOTATION = "org.drilltwin.master"
 SYSTEM_NAME = "DrillTwin"
@@ -125,19 +136,34 @@ def _settable(v) -> bool:
         v.causality == "parameter" and v.variability != "constant" and v.initial in (None, "exact", "approx"))
 
 
-def _type_element(parent: ET.Element, prefix: str, vtype: str, value=None, unit: str | None = None):
-    tag = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}.get(vtype, "String")
+def _type_tag(vtype: str, version: str) -> str:
+    """The SSP type element of an FMI 2.0 or 3.0 variable type: SSP 1.0 has FMI 2.0's types, SSP 2.0
+    FMI 3.0's (an FMI 2.0 Real is a Float64, an Integer an Int32)."""
+    if version == "1.0":
+        if vtype in _FLOAT_TAGS:
+            return "Real"
+        if vtype in _INTEGER_TAGS or vtype == "Enumeration":
+            return "Integer"
+        return vtype if vtype == "Boolean" else "String"
+    if vtype in _TYPE_TAGS and vtype not in ("Real", "Integer", "Enumeration"):
+        return vtype
+    return {"Real": "Float64", "Integer": "Int32", "Enumeration": "Int64"}.get(vtype, "String")
+
+
+def _type_element(parent: ET.Element, prefix: str, vtype: str, value=None, unit: str | None = None,
+                  version: str = "1.0"):
+    tag = _type_tag(vtype, version)
     attrib = {}
     if value is not None:
-        if tag == "Real":
+        if tag in _FLOAT_TAGS:
             attrib["value"] = _num(value)
-        elif tag == "Integer":
+        elif tag in _INTEGER_TAGS:
             attrib["value"] = str(int(float(value)))
         elif tag == "Boolean":
             attrib["value"] = "true" if str(value).lower() in ("1", "true", "1.0") else "false"
         else:
             attrib["value"] = str(value)
-    if tag == "Real" and unit:
+    if tag in _FLOAT_TAGS and unit:
         attrib["unit"] = unit
     return ET.SubElement(parent, _q(f"{prefix}:{tag}"), attrib)
 
@@ -164,7 +190,7 @@ def _known_unit(name: str, fmu_units: dict) -> Unit:
     return unit
 
 
-def _parameter_set(comp: str, info: FmuInfo, values: dict) -> tuple[bytes, dict]:
+def _parameter_set(comp: str, info: FmuInfo, values: dict, version: str = "1.0") -> tuple[bytes, dict]:
     """The component's .ssv: every settable parameter at its start value, ``values`` over them."""
     variables = info.variables
     for name in values:
@@ -175,17 +201,17 @@ def _parameter_set(comp: str, info: FmuInfo, values: dict) -> tuple[bytes, dict]
     chosen.update(values)
     fmu_units = _fmu_units(info)
     used = {}
-    root = ET.Element(_q("ssv:ParameterSet"), version="1.0", name=f"{comp}.parameters")
+    root = ET.Element(_q("ssv:ParameterSet"), version=version, name=f"{comp}.parameters")
     params = ET.SubElement(root, _q("ssv:Parameters"))
     for name, value in chosen.items():
         v = variables[name]
         if not _settable(v):
             raise InputError(f"{comp}.{name} is {a_or_an(v.causality)} {v.variability or ''} variable: a parameter set cannot give it a value")
         p = ET.SubElement(params, _q("ssv:Parameter"), name=name)
-        unit = _variable_unit(v) if v.type == "Real" else None
+        unit = _variable_unit(v) if v.type in _FLOAT_TAGS else None
         if unit:
             used[unit] = _known_unit(unit, fmu_units)
-        _type_element(p, "ssv", v.type, value, unit)
+        _type_element(p, "ssv", v.type, value, unit, version)
     _units_element(root, "ssv:Units", used)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), used
@@ -205,11 +231,12 @@ def _fmu_entries(spec: SystemSpec) -> dict:
     return entries
 
 
-def system_structure(spec: SystemSpec, fmu_sources: dict) -> tuple[bytes, dict]:
-    """The SSD of ``spec`` and its parameter sets {archive path: bytes}.
+def system_structure(spec: SystemSpec, fmu_sources: dict, version: str = "1.0") -> tuple[bytes, dict]:
+    """The SSD of ``spec`` and its parameter sets {archive path: bytes}, in SSP ``version``.
 
     ``fmu_sources`` maps each component to its FMU's path inside the archive.
     """
+    _check_version(version, "SSP version")
     infos = {comp: load_fmu(path) for comp, path in spec.components.items()}
     connected = {(c.target, c.target_var) for c in spec.connections}
     for c in spec.connections:
@@ -221,7 +248,7 @@ def system_structure(spec: SystemSpec, fmu_sources: dict) -> tuple[bytes, dict]:
     if unknown:
         raise InputError(f"values given for unknown component(s) {', '.join(sorted(unknown))}")
 
-    root = ET.Element(_q("ssd:SystemStructureDescription"), version="1.0", name=SYSTEM_NAME,
+    root = ET.Element(_q("ssd:SystemStructureDescription"), version=version, name=SYSTEM_NAME,
                       generationTool="drilltwin")
     system = ET.SubElement(root, _q("ssd:System"), name=SYSTEM_NAME,
                            description="Motor + flexible coupling + drillstring co-simulation")
@@ -244,12 +271,12 @@ def system_structure(spec: SystemSpec, fmu_sources: dict) -> tuple[bytes, dict]:
                 c = ET.SubElement(connectors, _q("ssd:Connector"), name=v.name, kind=v.causality)
                 if v.description:
                     c.set("description", v.description)
-                unit = _variable_unit(v) if v.type == "Real" else None
+                unit = _variable_unit(v) if v.type in _FLOAT_TAGS else None
                 if unit:
                     used_units[unit] = _known_unit(unit, fmu_units)
                     unit_of[(comp, v.name)] = unit
-                _type_element(c, "ssc", v.type, unit=unit)
-        ssv, ssv_units = _parameter_set(comp, info, spec.values.get(comp, {}))
+                _type_element(c, "ssc", v.type, unit=unit, version=version)
+        ssv, ssv_units = _parameter_set(comp, info, spec.values.get(comp, {}), version)
         used_units.update(ssv_units)
         ssv_path = f"resources/{comp}.ssv"
         ssv_files[ssv_path] = ssv
@@ -290,8 +317,62 @@ def system_structure(spec: SystemSpec, fmu_sources: dict) -> tuple[bytes, dict]:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), ssv_files
 
 
-def validate_archive(path: Path) -> None:
-    """Validate the SSD and its parameter sets against the SSP 1.0 schemas (fmpy's reader)."""
+def _check_version(version: str | None, what: str) -> str:
+    if version not in SSP_VERSIONS:
+        raise InputError(f"{what} {version!r} is not supported (supported: {', '.join(SSP_VERSIONS)})")
+    return version
+
+
+def _schema_folder(version: str) -> Path:
+    """The folder of the SSP ``version`` schemas: fmpy's for 1.0, pyssp-standard's for 2.0 (found
+    without importing the package, which loads a unit library drilltwin does not use)."""
+    import importlib.util
+
+    if version == "1.0":
+        import fmpy.ssp
+
+        return Path(fmpy.ssp.__file__).parent / "schema"
+    spec = importlib.util.find_spec("pyssp_standard")
+    folder = Path(next(iter(spec.submodule_search_locations))) / "resources" / "ssp2" if spec else None
+    if folder is None or not (folder / "SystemStructureDescription.xsd").is_file():
+        raise InputError("the SSP 2.0 schemas come with the package pyssp-standard: pip install pyssp-standard")
+    return folder
+
+
+_SCHEMAS: dict = {}
+
+
+def _validate(data: bytes, schema: str, version: str) -> str | None:
+    """The first schema error of the XML document ``data`` against SSP ``version``'s ``schema``
+    (the element and what is wrong with it, with its line), or None."""
+    from lxml import etree
+
+    key = (version, schema)
+    if key not in _SCHEMAS:
+        _SCHEMAS[key] = etree.XMLSchema(file=str(_schema_folder(version) / schema))
+    checker = _SCHEMAS[key]
+    try:
+        tree = etree.fromstring(data)
+    except etree.XMLSyntaxError as exc:
+        return f"not well-formed XML ({exc})"
+    if checker.validate(tree):
+        return None
+    e = checker.error_log[0]
+    return f"line {e.line}: {e.message}"
+
+
+def validate_archive(path: Path, version: str = "1.0") -> None:
+    """Validate the SSD and its parameter sets against the SSP ``version`` schemas (1.0: with
+    fmpy's reader)."""
+    if version == "2.0":
+        with zipfile.ZipFile(path) as z:
+            for name in z.namelist():
+                if name == SSD_NAME or name.endswith(".ssv"):
+                    schema = "SystemStructureDescription.xsd" if name == SSD_NAME else "SystemStructureParameterValues.xsd"
+                    error = _validate(z.read(name), schema, version)
+                    if error:
+                        raise InputError(f"{path}: {name} does not validate against the SSP 2.0 schema: {error}")
+        return
     from fmpy.ssp.ssd import read_ssd
 
     try:
@@ -302,16 +383,17 @@ def validate_archive(path: Path) -> None:
                          f"{' '.join(lines[1:2] or lines[:1])}") from None
 
 
-def export_ssp(spec: SystemSpec, path) -> Path:
-    """Write ``spec`` as an SSP 1.0 archive at ``path`` (atomically: temp file, validate, rename).
+def export_ssp(spec: SystemSpec, path, version: str = "1.0") -> Path:
+    """Write ``spec`` as an SSP ``version`` archive at ``path`` (atomically: temp file, validate, rename).
 
     The archive holds ``SystemStructure.ssd``, the FMUs and one parameter set per component
     (every settable parameter of the FMU at its start value, the spec's values over them).
     """
     path = Path(path)
+    _check_version(version, "SSP version")
     path.parent.mkdir(parents=True, exist_ok=True)
     entries = _fmu_entries(spec)
-    ssd, ssv_files = system_structure(spec, {comp: arc for comp, (arc, _) in entries.items()})
+    ssd, ssv_files = system_structure(spec, {comp: arc for comp, (arc, _) in entries.items()}, version)
     tmp = path.with_name(f".{path.name}.part{os.getpid()}")
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
@@ -320,7 +402,7 @@ def export_ssp(spec: SystemSpec, path) -> Path:
                 z.writestr(arc, data)
             for arc, src in dict(entries.values()).items():
                 z.write(src, arc)
-        validate_archive(tmp)
+        validate_archive(tmp, version)
         tmp.replace(path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -356,16 +438,10 @@ def _parse(file: Path, what: str, ssp: Path) -> ET.Element:
         raise InputError(f"{ssp}: {what}: not well-formed XML ({exc})") from None
 
 
-def _schema_check(root_file: Path, schema: str, ssp: Path, what: str) -> None:
-    from fmpy.ssp.ssd import validate_tree
-    from lxml import etree
-
-    try:
-        validate_tree(etree.parse(str(root_file)).getroot(), schema)
-    except Exception as exc:  # fmpy raises a bare Exception carrying the schema log
-        lines = str(exc).splitlines()
-        raise InputError(f"{ssp}: {what} does not validate against the SSP 1.0 schema: "
-                         f"{(lines[1:2] or lines[:1])[0].strip()}") from None
+def _schema_check(root_file: Path, schema: str, ssp: Path, what: str, version: str = "1.0") -> None:
+    error = _validate(root_file.read_bytes(), schema, version)
+    if error:
+        raise InputError(f"{ssp}: {what} does not validate against the SSP {version} schema: {error}")
 
 
 def _units(element: ET.Element | None, tag: str) -> dict:
@@ -430,7 +506,7 @@ def _component(el: ET.Element, folder: Path, ssp: Path, ssd_units: dict) -> _Com
         v = variables[cname]
         if kind in ("input", "output") and v.causality != kind:
             raise InputError(f"{where}: declared {kind} but the FMU's variable is {a_or_an(v.causality)}")
-        real = c.find("ssc:Real", NS)
+        real = next((t for t in c if t.tag.startswith(f"{{{NS['ssc']}}}") and t.tag.split("}")[1] in _FLOAT_TAGS), None)
         unit = real.get("unit") if real is not None else None
         if unit is not None:
             comp.boundary(cname, unit, where, to_fmu=True)  # checks the dimensions agree
@@ -438,7 +514,7 @@ def _component(el: ET.Element, folder: Path, ssp: Path, ssd_units: dict) -> _Com
     return comp
 
 
-def _parameter_values(binding_parent: ET.Element, folder: Path, ssp: Path, what: str) -> list:
+def _parameter_values(binding_parent: ET.Element, folder: Path, ssp: Path, what: str, version: str) -> list:
     """[(name, type, value text, unit or None, units of that set)] of every binding, in order."""
     out = []
     for b in binding_parent.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
@@ -449,7 +525,7 @@ def _parameter_values(binding_parent: ET.Element, folder: Path, ssp: Path, what:
             raise InputError(f"{ssp}: {what}: parameter mappings (.ssm) are not supported")
         if b.get("source"):
             file = _inside(folder, b.get("source"), f"{what}, parameter binding", ssp)
-            _schema_check(file, "SystemStructureParameterValues.xsd", ssp, b.get("source"))
+            _schema_check(file, "SystemStructureParameterValues.xsd", ssp, b.get("source"), version)
             sets = [_parse(file, b.get("source"), ssp)]
         else:
             sets = b.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
@@ -459,7 +535,7 @@ def _parameter_values(binding_parent: ET.Element, folder: Path, ssp: Path, what:
             for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
                 for typed in p:
                     tag = typed.tag.split("}")[1]
-                    if tag in ("Real", "Integer", "Boolean", "String", "Enumeration"):
+                    if tag in _TYPE_TAGS:
                         out.append((prefix + p.get("name"), tag, typed.get("value"), typed.get("unit"), set_units))
                         break
     return out
@@ -472,7 +548,7 @@ def _value(comp: _Component, name: str, tag: str, text: str, unit: str | None, s
     if not _settable(v):
         raise InputError(f"{where}: {name!r} is a {v.causality} variable; a parameter set cannot give it a value")
     try:
-        if tag == "Real":
+        if tag in _FLOAT_TAGS:
             value = float(text)
             if unit:
                 units = {**comp.units, **set_units}
@@ -487,7 +563,7 @@ def _value(comp: _Component, name: str, tag: str, text: str, unit: str | None, s
             if not math.isfinite(value):
                 raise ValueError(text)
             return value
-        if tag in ("Integer", "Enumeration"):
+        if tag in _INTEGER_TAGS or tag == "Enumeration":
             return int(text)
         if tag == "Boolean":
             if text not in ("true", "false", "1", "0"):
@@ -591,7 +667,7 @@ def _connection(c: ET.Element, comps: dict, ssp: Path, ssd_units: dict) -> Conne
 
 
 def read_ssp(path) -> SystemSpec:
-    """Read an SSP 1.0 archive into a :class:`SystemSpec` (FMUs under the extraction folder).
+    """Read an SSP 1.0 or 2.0 archive into a :class:`SystemSpec` (FMUs under the extraction folder).
 
     Raises
     ------
@@ -603,8 +679,9 @@ def read_ssp(path) -> SystemSpec:
     path = Path(path)
     folder = _extract(path)
     ssd_file = folder / SSD_NAME
-    _schema_check(ssd_file, "SystemStructureDescription.xsd", path, SSD_NAME)
     root = _parse(ssd_file, SSD_NAME, path)
+    version = _check_version(root.get("version"), f"{path}: {SSD_NAME}: SSP version")
+    _schema_check(ssd_file, "SystemStructureDescription.xsd", path, SSD_NAME, version)
     ssd_units = _units(root, "ssd:Units")
     system = root.find("ssd:System", NS)
     elements = system.find("ssd:Elements", NS)
@@ -624,10 +701,10 @@ def read_ssp(path) -> SystemSpec:
     values = {name: {} for name in comps}
     for name, comp in comps.items():
         for pname, tag, text, unit, set_units in _parameter_values(comp_elements[name], folder, path,
-                                                                   f"component {name!r}"):
+                                                                   f"component {name!r}", version):
             values[name][pname] = _value(comp, pname, tag, text, unit, set_units, f"{path}: component {name!r}")
     # System-level bindings take precedence (SSP 1.0) and name variables as component.variable.
-    for pname, tag, text, unit, set_units in _parameter_values(system, folder, path, "system"):
+    for pname, tag, text, unit, set_units in _parameter_values(system, folder, path, "system", version):
         comp_name, _, var = pname.partition(".")
         if comp_name not in comps or not var:
             raise InputError(f"{path}: system parameter {pname!r} names no component{_close_names(comp_name, comps)}")

@@ -1,4 +1,4 @@
-"""`drilltwin ssp ...`: the system as an SSP 1.0 archive."""
+"""`drilltwin ssp ...`: the system as an SSP archive (1.0, or 2.0 on request)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ def _export(args) -> int:
     from .ssp import export_ssp, load_system
 
     check_output_file(args.out, (".ssp",))
-    path = export_ssp(load_system(args.system), Path(args.out))
+    path = export_ssp(load_system(args.system), Path(args.out), args.ssp_version)
     print(path)
     return 0
 
@@ -34,16 +34,21 @@ def _show(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "ssp",
-        help="export the system as an SSP 1.0 archive; check and summarise an SSP",
-        description="The co-simulated system as an SSP 1.0 archive (SystemStructure.ssd, the FMUs and "
+        help="export the system as an SSP archive (1.0 or 2.0); check and summarise an SSP",
+        description="The co-simulated system as an SSP archive (SystemStructure.ssd, the FMUs and "
                     "one .ssv parameter set per component), for OMSimulator, libcosim, Dymola, fmpy "
-                    "and `drilltwin simulate --system FILE.ssp`.",
+                    "and `drilltwin simulate --system FILE.ssp`. SSP 1.0 by default: libcosim and "
+                    "fmpy read only 1.0.",
     )
     sub = p.add_subparsers(dest="ssp_command", metavar="ACTION")
     e = sub.add_parser("export", help="write the built-in system (or a given SSP's) as an SSP archive",
-                       description="Write the system with its FMUs inside, validated against the SSP 1.0 schemas.")
+                       description="Write the system with its FMUs inside, validated against the schemas of "
+                                   "its SSP version.")
     e.add_argument("--out", required=True, metavar="FILE.ssp", help="archive to write (replaced atomically)")
     e.add_argument("--system", metavar="FILE.ssp", help="re-export this SSP instead of the built-in system")
+    e.add_argument("--ssp-version", metavar="VERSION", default="1.0",
+                   help="SSP version to write: 1.0 (default) or 2.0 (connectors and parameters typed as in "
+                        "FMI 3.0, for FMI 3.0 components; libcosim and fmpy read 1.0 only)")
     e.set_defaults(handler=_export)
     s = sub.add_parser("show", help="check an SSP and print its components, connections and experiment",
                        description="Read an SSP as `simulate --system` would (every check applied) and summarise it.")
