@@ -7,12 +7,19 @@ from pathlib import Path
 
 def _build(args) -> int:
     from fmus.build import build_fmus
-
+    from fmus.errors import InputError
     from fmus.files import check_output_dir
 
     names = tuple(args.only) if args.only else ("Motor", "FlexibleCoupling", "Drillstring")
+    if args.fmi_version not in ("2.0", "3.0"):
+        raise InputError(f"--fmi-version {args.fmi_version!r}: expected 2.0 or 3.0")
     check_output_dir(args.out)
-    built = build_fmus(Path(args.out), names)
+    if args.fmi_version == "3.0":
+        from fmus.build3 import build_fmus3
+
+        built = build_fmus3(Path(args.out), names)
+    else:
+        built = build_fmus(Path(args.out), names)
     if args.validate:
         from fmpy.validation import validate_fmu
 
@@ -60,6 +67,9 @@ def register(subparsers) -> None:
     b.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     b.add_argument("--only", nargs="+", metavar="NAME", help="build only these (Motor, FlexibleCoupling, Drillstring)")
     b.add_argument("--validate", action="store_true", help="check each FMU with fmpy's validator")
+    b.add_argument("--fmi-version", metavar="VERSION", default="2.0",
+                   help="2.0 (default, pythonfmu) or 3.0 (pythonfmu3: the same physics and ports, no FMU "
+                        "state, no status shim)")
     b.set_defaults(handler=_build)
     c = sub.add_parser("container", help="pack the three FMUs and their connections into one FMU",
                        description="Write the whole system as one FMI 2.0 co-simulation FMU (fmpy's container "
