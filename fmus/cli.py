@@ -57,13 +57,14 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "fmus",
         help="build the Motor, FlexibleCoupling and Drillstring FMUs; print their ports",
-        description="FMI 2.0 co-simulation FMUs of the drillstring system, built with pythonfmu.",
+        description="FMI 2.0 (pythonfmu) or FMI 3.0 (pythonfmu3) co-simulation FMUs of the drillstring system.",
     )
     sub = p.add_subparsers(dest="fmus_command", metavar="ACTION")
     b = sub.add_parser("build", help="build the three FMUs into a folder",
                        description="Build Motor.fmu, FlexibleCoupling.fmu and Drillstring.fmu (FMI 2.0 "
-                                   "co-simulation). Each FMU carries its physics and needs Python with "
-                                   "numpy (numba recommended) on the machine that runs it.")
+                                   "co-simulation, or FMI 3.0 with --fmi-version 3.0). Each FMU carries its "
+                                   "physics and needs Python with numpy (numba recommended) on the machine "
+                                   "that runs it.")
     b.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     b.add_argument("--only", nargs="+", metavar="NAME", help="build only these (Motor, FlexibleCoupling, Drillstring)")
     b.add_argument("--validate", action="store_true", help="check each FMU with fmpy's validator")

@@ -6,8 +6,8 @@ Both versions are read, with FMI 2.0 or FMI 3.0 FMUs inside, and validated again
 (SSP 1.0: fmpy's copy; SSP 2.0: the copy in the ``pyssp-standard`` package).
 
 An ``.ssp`` is a zip with ``SystemStructure.ssd`` at its root; the FMUs and one ``.ssv`` parameter
-set per component live under ``resources/``. What is honoured on reading (SSP 1.0, SystemStructure
-schemas):
+set per component live under ``resources/``. What is honoured on reading (SSP 1.0 and 2.0,
+SystemStructure schemas):
 
 * connections, with ``ssc:LinearTransformation`` (factor, offset) and unit conversion between the
   connectors' units through their ``BaseUnit`` definitions (factor, offset, exponents), applied
