@@ -62,8 +62,10 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest="fmus_command", metavar="ACTION")
     b = sub.add_parser("build", help="build the three FMUs into a folder",
                        description="Build Motor.fmu, FlexibleCoupling.fmu and Drillstring.fmu (FMI 2.0 "
-                                   "co-simulation). Each FMU carries its physics and needs Python with "
-                                   "numpy (numba recommended) on the machine that runs it.")
+                                   "co-simulation). Each FMU carries its physics and needs, on the machine "
+                                   "that runs it, Python with the packages in its resources/requirements.txt "
+                                   "(numpy; numba recommended); a non-Python importer also needs the "
+                                   "environment `drilltwin fmus env` prints.")
     b.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     b.add_argument("--only", nargs="+", metavar="NAME", help="build only these (Motor, FlexibleCoupling, Drillstring)")
     b.add_argument("--validate", action="store_true", help="check each FMU with fmpy's validator")

@@ -9,15 +9,27 @@
  *
  * What: every call is forwarded unchanged; a fmi2Fatal return becomes fmi2Error, and a log record
  * pythonfmu emits at fmi2Fatal reaches the importer at fmi2Error (fmi2Instantiate puts a logger of
- * ours between the two). Nothing else changes: the values, the other statuses, the messages.
- * The library is loaded once per process with RTLD_LOCAL. In a Python host it is never unloaded
- * (the host's interpreter would keep objects whose code is gone, and crash at a later garbage
- * collection). In a host without Python, pythonfmu starts an interpreter of its own and finalises
- * it when its library is unloaded; left loaded to the end of the process, that finalisation would
- * run inside exit(), after the C++ extension modules Python loaded meanwhile (scipy's _uarray,
- * imported by numba) have destroyed their statics, and crash there (status 139). So this layer
- * unloads pythonfmu's library when the importer unloads this one, which finalises Python while
- * the process is whole.
+ * ours between the two). pythonfmu (0.7.0) passes on no message at all, not even the error that
+ * made fmi2Instantiate fail, unless debug logging is on: this layer turns pythonfmu's logging on
+ * and passes its warnings and errors always, its other messages when the importer asked for
+ * debug logging (the categories it names are not filtered). Nothing else changes: the values,
+ * the other statuses, the messages.
+ * The library is loaded once per process with RTLD_LOCAL and never unloaded (a pythonfmu library
+ * unloaded under live Python objects crashes the process at a later garbage collection).
+ *
+ * Exit and unloading. pythonfmu (0.7.0) keeps its interpreter state in a static shared_ptr, which
+ * the C++ runtime destroys at exit, and resets the same pointer again in its library destructor,
+ * which runs after that: a write into freed memory that corrupts the heap, so the process dies
+ * in exit() (status 134 or 139, in the next free: the finaliser of scipy's libgfortran, of a
+ * Python object). This layer releases that state itself, through pythonfmu's own
+ * finalizePythonInterpreter, from a handler it registers after loading pythonfmu's library: the
+ * handler runs when the importer unloads this library, or at exit before pythonfmu's statics die,
+ * and pythonfmu's destructors then find the pointer empty. And in a host without Python
+ * (libpython preloaded) this layer starts the interpreter itself, before pythonfmu's library,
+ * as pythonfmu would but without its signal handlers: pythonfmu finalises only an interpreter it
+ * started, and finalising one at exit, after the C++ extension modules Python loaded (numba's
+ * LLVM, scipy's _uarray) have destroyed their statics, crashes too. The interpreter is never
+ * finalised; the process exits as a Python process that never finalised does.
  *
  * Zero-copy inputs and outputs: a call into pythonfmu costs about 2 us (the GIL, a Python list of
  * references built and one back converted), several times the work of reading a few doubles.
@@ -39,6 +51,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <wchar.h>
 
 #include "fmi2Functions.h"
 
@@ -64,8 +77,31 @@ static struct {
 
 #define PATH_SIZE 4096
 static pthread_once_t loaded = PTHREAD_ONCE_INIT;
-static void *pythonfmu;  /* its handle once loaded completely */
-static int owns_python;  /* no interpreter ran when it was loaded: pythonfmu starts and ends one */
+
+/* Start the process's Python interpreter unless it runs (see the head of this file). Without
+ * libpython in the process there is nothing to start: loading pythonfmu's library then fails, and
+ * fmi2Instantiate says why. */
+static void start_python(void)
+{
+    int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    void (*initialize)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "Py_InitializeEx");
+    void *(*save_thread)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+    void (*set_program_name)(const wchar_t *) = (void (*)(const wchar_t *))dlsym(RTLD_DEFAULT, "Py_SetProgramName");
+    if (!is_initialized || !initialize || !save_thread || is_initialized())
+        return;
+    if (set_program_name) /* pythonfmu's choice: Python finds its home from PYTHONHOME or its build prefix */
+        set_program_name(L"./PythonFMU");
+    initialize(0); /* 0: the host keeps its signal handlers */
+    save_thread(); /* release the GIL: pythonfmu takes it for every call */
+}
+
+static void (*release_state)(void); /* pythonfmu's finalizePythonInterpreter */
+
+static void release_pythonfmu_state(void)
+{
+    release_state();
+}
+
 static char load_error[PATH_SIZE + 512]; /* empty when pythonfmu's library is loaded and complete */
 
 static void load(void)
@@ -79,12 +115,13 @@ static void load(void)
     const char *slash = strrchr(self.dli_fname, '/');
     int folder = slash ? (int)(slash - self.dli_fname + 1) : 0;
     snprintf(path, sizeof path, "%.*s%s", folder, self.dli_fname, PYTHONFMU_LIBRARY);
-    /* a running interpreter is the host's (or another FMU's): never finalise it from here */
-    int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
-    owns_python = !(is_initialized && is_initialized());
+    start_python();
     void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!handle) {
-        snprintf(load_error, sizeof load_error, "drilltwin status shim: cannot load %s: %s", path, dlerror());
+        int n = snprintf(load_error, sizeof load_error, "drilltwin status shim: cannot load %s: %s", path, dlerror());
+        if (!dlsym(RTLD_DEFAULT, "Py_IsInitialized") && n > 0 && (size_t)n < sizeof load_error)
+            snprintf(load_error + n, sizeof load_error - n, " (no libpython in this process: preload it, e.g. "
+                     "LD_PRELOAD; `drilltwin fmus env` prints what this machine needs)");
         return;
     }
 #define RESOLVE(name)                                                                        \
@@ -94,14 +131,9 @@ static void load(void)
     }
     FORWARDED(RESOLVE)
 #undef RESOLVE
-    pythonfmu = handle;
-}
-
-/* Runs when the importer unloads this library (or at exit): see the head of this file. */
-__attribute__((destructor)) static void unload(void)
-{
-    if (pythonfmu && owns_python)
-        dlclose(pythonfmu);
+    release_state = (void (*)(void))dlsym(handle, "finalizePythonInterpreter");
+    if (release_state)
+        atexit(release_pythonfmu_state); /* in a library: runs at its unloading, or at exit */
 }
 
 static fmi2Status not_fatal(fmi2Status status)
@@ -114,6 +146,7 @@ typedef struct {
     fmi2Component inner;
     fmi2CallbackFunctions importer;  /* as the importer gave them */
     fmi2CallbackFunctions forwarded; /* what pythonfmu gets: our logger, this struct as environment */
+    fmi2Boolean logging_on;          /* the importer's debug logging */
     /* the Python slave's vectors (drilltwin_attach); NULL: every call goes to pythonfmu */
     double *inputs, *outputs, *stale;
     fmi2ValueReference first_input, first_output; /* the references of inputs[0], outputs[0] */
@@ -143,11 +176,25 @@ __attribute__((visibility("default"))) int drilltwin_attach(double *inputs, unsi
 
 #define INNER(c) (((Instance *)(c))->inner)
 
+/* pythonfmu delivers the messages its Python slave queued at the end of each call, but not after
+ * constructing the slave (fmi2Instantiate, fmi2Reset): those wait for the next call. And
+ * pythonfmu (<= 0.7.0) destroys an instance's logger before the instance, whose destructor then
+ * hands the messages still queued to the freed logger, a call through a dangling vtable (an
+ * importer that frees an instance it never initialised crashes). A read of no variables right
+ * after construction delivers them. */
+static void deliver_log(const Instance *in)
+{
+    fmi2Real none;
+    lib.fmi2GetReal(in->inner, NULL, 0, &none);
+}
+
 /* pythonfmu passes each message as the format with no arguments, and so does this. */
 static void log_fatal_as_error(fmi2ComponentEnvironment env, fmi2String instance_name, fmi2Status status,
                                fmi2String category, fmi2String message, ...)
 {
     const Instance *in = env;
+    if (status == fmi2OK && !in->logging_on)
+        return;
     if (status == fmi2Fatal) {
         status = fmi2Error;
         if (!category || !*category || !strcmp(category, "logStatusFatal"))
@@ -179,14 +226,16 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     in->forwarded.logger = log_fatal_as_error;
     in->forwarded.stepFinished = NULL; /* pythonfmu never steps asynchronously */
     in->forwarded.componentEnvironment = in;
+    in->logging_on = loggingOn;
     attaching = in;
     in->inner = lib.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &in->forwarded,
-                                    visible, loggingOn);
+                                    visible, fmi2True);
     attaching = NULL;
     if (!in->inner) {
         free(in);
         return NULL;
     }
+    deliver_log(in);
     return in;
 }
 
@@ -196,12 +245,6 @@ void fmi2FreeInstance(fmi2Component c)
         return;
     Instance *in = c;
     in->inputs = in->outputs = in->stale = NULL; /* they die with the Python slave */
-    /* pythonfmu (<= 0.7.0) destroys an instance's logger before the instance, whose destructor then
-     * hands the messages still queued (logged since the last call into Python: by the slave's
-     * constructor, when an importer frees an instance it never initialised) to the freed logger,
-     * a call through a dangling vtable. A read of no variables delivers them while it lives. */
-    fmi2Real none;
-    lib.fmi2GetReal(in->inner, NULL, 0, &none);
     lib.fmi2FreeInstance(in->inner);
     free(c);
 }
@@ -211,8 +254,14 @@ void fmi2FreeInstance(fmi2Component c)
 #define FORWARD_C(name) \
     fmi2Status name(fmi2Component c) { return not_fatal(lib.name(INNER(c))); }
 
-FORWARD(fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[]),
-        loggingOn, n, categories)
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[])
+{
+    (void)n;
+    (void)categories;
+    Instance *in = c;
+    in->logging_on = loggingOn;
+    return not_fatal(lib.fmi2SetDebugLogging(in->inner, fmi2True, 0, NULL));
+}
 FORWARD(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime),
         toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
@@ -228,6 +277,8 @@ fmi2Status fmi2Reset(fmi2Component c)
     attaching = in;
     fmi2Status status = lib.fmi2Reset(in->inner);
     attaching = NULL;
+    if (status <= fmi2Warning)
+        deliver_log(in);
     return not_fatal(status);
 }
 

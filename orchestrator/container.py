@@ -137,6 +137,7 @@ def export_container(spec: SystemSpec, path) -> Path:
         unzipdir = tmp / "container"
         unzipdir.mkdir()
         create_container_fmu(config, unzipdir, tmp / "container.zip")
+        _write_requirements(unzipdir, infos.values())
         # fmpy zips the folder it is writing the zip into (a stray Container.zip entry): re-zip the
         # tree, then rename into place. The container's own library comes for every platform fmpy
         # ships; only those every inner FMU has a binary for are kept, so it claims no platform it
@@ -160,3 +161,15 @@ def export_container(spec: SystemSpec, path) -> Path:
         finally:
             part.unlink(missing_ok=True)
     return path
+
+
+def _write_requirements(unzipdir: Path, infos) -> None:
+    """The container declares what its components declare: the union of their
+    ``resources/requirements.txt`` (one pip requirement a line), in their order, at its own."""
+    lines = []
+    for info in infos:
+        own = Path(info.unzipdir) / "resources" / "requirements.txt"
+        if own.is_file():
+            lines += [line for line in own.read_text().splitlines() if line.strip() and line not in lines]
+    if lines:
+        (unzipdir / "resources" / "requirements.txt").write_text("\n".join(lines) + "\n")

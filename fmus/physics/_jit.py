@@ -27,7 +27,6 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
 except ImportError:  # pragma: no cover
     HAVE_NUMBA = False
 
-_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
 #: The name an FMU's copy of this package carries (fmus.build.bundle_name); "fmus.physics" here.
 _PACKAGE = __name__.rpartition(".")[0]
 BUNDLED = _PACKAGE.startswith("drilltwin_physics_")
@@ -78,7 +77,9 @@ def _install_bundle_cache_locator() -> None:
 
         @classmethod
         def from_function(cls, py_func, py_file):
-            if os.path.dirname(os.path.abspath(py_file)) != _PACKAGE_DIR:
+            # this package's files, from any FMU's copy of it (see the package's adopt)
+            folders = {os.path.abspath(p) for p in sys.modules[_PACKAGE].__path__}
+            if os.path.dirname(os.path.abspath(py_file)) not in folders:
                 return None
             self = cls(py_func, py_file)
             try:

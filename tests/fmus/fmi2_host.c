@@ -2,12 +2,12 @@
  * dlopen the binary, instantiate, initialise, step, terminate, free, then instantiate and free a
  * second time, dlclose, exit.
  *
- *   fmi2_host <unzipped FMU folder> <modelIdentifier> <guid> <stop time [s]> <step [s]> [name=value ...]
+ *   fmi2_host <unzipped FMU folder> <modelIdentifier> <guid> <stop time [s]> <step [s]> [VR=VALUE | VR ...]
  *
- * Each name=value sets a Real start value (by value reference: name is the reference number).
- * Prints "t=<stop> vr<k>=<value>" for every Real reference 0..63 the FMU answers for and exits
- * 0, or prints the failing call and exits 1. Messages the FMU logs go to stdout as
- * "log <status> <category>: <message>".
+ * VR=VALUE sets the Real with value reference VR in initialisation mode; VR alone reads it at
+ * the stop time, printed as "vr<VR>=<value>". Exits 0 after the second instance is freed and
+ * the library unloaded ("done"), or prints the failing call and exits 1. Messages the FMU logs go
+ * to stdout as "log <status> <category>: <message>".
  *
  * Build: gcc -std=c99 -I<fmpy>/c-code fmi2_host.c -o fmi2_host -ldl
  */
@@ -78,9 +78,11 @@ int main(int argc, char **argv)
     if (fmi2EnterInitializationMode(c) > fmi2Warning)
         FAIL("fmi2EnterInitializationMode failed");
     for (int k = 6; k < argc; k++) {
-        fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[k], NULL, 10);
         const char *eq = strchr(argv[k], '=');
-        fmi2Real value = eq ? atof(eq + 1) : 0.0;
+        if (!eq)
+            continue;
+        fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[k], NULL, 10);
+        fmi2Real value = atof(eq + 1);
         if (fmi2SetReal(c, &vr, 1, &value) > fmi2Warning)
             FAIL("fmi2SetReal %s failed", argv[k]);
     }
@@ -90,10 +92,14 @@ int main(int argc, char **argv)
     for (long k = 0; k < n; k++)
         if (fmi2DoStep(c, k * step, step, fmi2True) > fmi2Warning)
             FAIL("fmi2DoStep failed at t = %g s", k * step);
-    for (fmi2ValueReference vr = 0; vr < 64; vr++) {
+    for (int k = 6; k < argc; k++) {
+        if (strchr(argv[k], '='))
+            continue;
+        fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[k], NULL, 10);
         fmi2Real value;
-        if (fmi2GetReal(c, &vr, 1, &value) == fmi2OK)
-            printf("t=%g vr%u=%.17g\n", n * step, vr, value);
+        if (fmi2GetReal(c, &vr, 1, &value) > fmi2Warning)
+            FAIL("fmi2GetReal %s failed", argv[k]);
+        printf("vr%u=%.17g\n", vr, value);
     }
     if (fmi2Terminate(c) > fmi2Warning)
         FAIL("fmi2Terminate failed");
