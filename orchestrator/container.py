@@ -16,18 +16,28 @@ import zipfile
 from pathlib import Path
 
 from fmus.errors import InputError
+from fmus.signals import INPUTS, MEASUREMENTS
 
 from .fmu import load_fmu
-from .system import SystemSpec
+from .master import Output
+from .system import Input, SystemSpec
 
-#: Container variable -> (component, variable): the surface measurements, then the supply voltage.
-SURFACE = {
-    "motor_current": ("motor", "i"),
-    "axial_acceleration": ("drillstring", "platform.a"),
-    "rotary_speed": ("drillstring", "top.w"),
-    "lateral_acceleration": ("drillstring", "top.a_lat"),
-}
-SUPPLY_VOLTAGE = ("supply_voltage", ("motor", "v"))
+
+def _system_ends(spec: SystemSpec) -> tuple[dict, dict]:
+    """The container's outputs and inputs, name -> (component, variable): the system's own
+    connectors (the surface measurements, the supply voltage), else their built-in sources."""
+    ends = []
+    for kind, signals, declared, default in (("output", MEASUREMENTS, spec.outputs, Output),
+                                             ("input", INPUTS, spec.inputs, Input)):
+        out = {}
+        for s in signals:
+            e = declared.get(s.name) or default(*s.source)
+            if (e.factor, e.offset) != (1.0, 0.0):
+                raise InputError(f"system {kind} {s.name!r} has a transformation (factor {e.factor}, offset "
+                                 f"{e.offset}): the container FMU only passes values unchanged")
+            out[s.name] = (e.component, e.variable)
+        ends.append(out)
+    return tuple(ends)
 
 
 def inner_platforms(unzipdir: Path) -> set:
@@ -59,7 +69,8 @@ def export_container(spec: SystemSpec, path) -> Path:
                              f"transformation (factor {c.factor}, offset {c.offset}): the container FMU "
                              "only passes values unchanged")
     infos = {name: load_fmu(p) for name, p in spec.components.items()}
-    for comp, var in [*SURFACE.values(), SUPPLY_VOLTAGE[1]]:
+    outputs, inputs = _system_ends(spec)
+    for comp, var in [*outputs.values(), *inputs.values()]:
         if comp not in infos:
             raise InputError(f"the container needs a component {comp!r}; the system has {', '.join(infos)}")
         infos[comp].vr(var)
@@ -92,13 +103,13 @@ def export_container(spec: SystemSpec, path) -> Path:
             variables.append(mv)
             mappings[mv] = [(components[comp], v)]
 
-        voltage = spec.values.get("motor", {}).get("v")
-        expose(SUPPLY_VOLTAGE[0], *SUPPLY_VOLTAGE[1], "input", voltage)
-        for cname, (comp, var) in SURFACE.items():
+        for cname, (comp, var) in inputs.items():
+            expose(cname, comp, var, "input", spec.values.get(comp, {}).get(var))
+        for cname, (comp, var) in outputs.items():
             expose(cname, comp, var, "output")
         for comp, vals in spec.values.items():
             for var, value in vals.items():
-                if (comp, var) == SUPPLY_VOLTAGE[1]:
+                if (comp, var) in inputs.values():
                     continue
                 v = infos[comp].variables.get(var)
                 if v is None:

@@ -570,6 +570,8 @@ class _System(_Component):
 
 
 def _system_connectors(system: ET.Element, ssp: Path, ssd_units: dict) -> _System:
+    """The system's own connectors: each must be a system input or output drilltwin knows, in a
+    unit of its signal's dimension."""
     out = _System(system.get("name"), None, {}, [(f"{ssp.name}'s {SSD_NAME}", ssd_units)])
     for c in system.findall("ssd:Connectors/ssd:Connector", NS):
         name, kind = c.get("name"), c.get("kind")

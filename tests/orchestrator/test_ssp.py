@@ -8,7 +8,6 @@ setting of our master; the Gauss-Seidel/Jacobi gap itself is printed, not assert
 """
 
 import math
-import os
 import zipfile
 from xml.etree import ElementTree as ET
 from dataclasses import replace
