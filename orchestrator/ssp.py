@@ -579,7 +579,7 @@ def _system_connectors(system: ET.Element, ssp: Path, ssd_units: dict) -> _Syste
         if kind not in SYSTEM_SIGNALS:
             raise InputError(f"{where}: kind {kind!r} is not supported (the system's own connectors are its "
                              "inputs and outputs)")
-        _system_signal(name, kind, where)
+        _system_signal(name, kind, f"{ssp}: system connector")
         real = c.find("ssc:Real", NS)
         unit = real.get("unit") if real is not None else None
         out.connectors[name] = ("input" if kind == "output" else "output", unit)

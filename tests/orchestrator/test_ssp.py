@@ -402,3 +402,40 @@ def test_an_archive_without_system_connectors_is_read_by_the_builtin_names(libco
     tables = [run_values(s, {"motor": {"v": 10.0}}, 0.2)[0] for s in (old, new)]
     assert tables[0]["motor_current"].abs().max() > 0.1
     pd.testing.assert_frame_equal(tables[0], tables[1])
+
+
+def edited_ssd(ssp: Path, out: Path, old: str, new: str) -> Path:
+    with zipfile.ZipFile(ssp) as z:
+        entries = {i.filename: z.read(i.filename) for i in z.infolist()}
+    ssd = entries["SystemStructure.ssd"].decode()
+    assert old in ssd
+    entries["SystemStructure.ssd"] = ssd.replace(old, new, 1).encode()
+    with zipfile.ZipFile(out, "w") as z:
+        for name, data in entries.items():
+            z.writestr(name, data)
+    return out
+
+
+SPEED_OUT = '<ssd:Connection startElement="drillstring" startConnector="top.w" endConnector="rotary_speed" />'
+SPEED_CONNECTOR = '<ssd:Connector name="rotary_speed" kind="output"'
+
+
+def test_system_connectors_convert_into_the_signal_unit_and_are_checked(ssp_file, tmp_path):
+    def read(old, new):
+        return read_ssp(edited_ssd(ssp_file, tmp_path / "edited.ssp", old, new))
+
+    # a connector in rpm: converted into it and back out, the measurement stays in rad/s
+    rpm = read('<ssc:Real unit="rad/s" />\n      </ssd:Connector>\n      <ssd:Connector name="lateral_acceleration"',
+               '<ssc:Real unit="rpm" />\n      </ssd:Connector>\n      <ssd:Connector name="lateral_acceleration"')
+    assert rpm.outputs["rotary_speed"].factor == pytest.approx(1.0, rel=1e-15)
+    doubled = read(SPEED_OUT, SPEED_OUT[:-3] + '><ssc:LinearTransformation factor="2" offset="0"/></ssd:Connection>')
+    assert doubled.outputs["rotary_speed"] == Output("drillstring", "top.w", 2.0, 0.0)
+    for old, new, message in [
+        ('name="motor_current" kind="output"', 'name="motor_curent" kind="output"', "did you mean motor_current"),
+        (SPEED_OUT, "", "system output 'rotary_speed' is connected to no component"),
+        (SPEED_OUT, SPEED_OUT + SPEED_OUT.replace("top.w", "bit.w"), "'rotary_speed' has more than one connection"),
+        (SPEED_CONNECTOR, SPEED_CONNECTOR.replace("output", "parameter"), "kind 'parameter' is not supported"),
+        ('<ssc:Real unit="A" />', '<ssc:Real unit="V" />', "unit 'V' is incompatible"),
+    ]:
+        with pytest.raises(InputError, match=message):
+            read(old, new)
