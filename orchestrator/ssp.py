@@ -654,6 +654,8 @@ def _float_type(connector: ET.Element) -> ET.Element | None:
 
 
 def _system_connectors(system: ET.Element, ssp: Path, ssd_units: dict) -> _System:
+    """The system's own connectors: each must be a system input or output drilltwin knows, in a
+    unit of its signal's dimension."""
     out = _System(system.get("name"), None, {}, [(f"{ssp.name}'s {SSD_NAME}", ssd_units)])
     for c in system.findall("ssd:Connectors/ssd:Connector", NS):
         name, kind = c.get("name"), c.get("kind")
@@ -661,7 +663,7 @@ def _system_connectors(system: ET.Element, ssp: Path, ssd_units: dict) -> _Syste
         if kind not in SYSTEM_SIGNALS:
             raise InputError(f"{where}: kind {kind!r} is not supported (the system's own connectors are its "
                              "inputs and outputs)")
-        _system_signal(name, kind, where)
+        _system_signal(name, kind, f"{ssp}: system connector")
         real = _float_type(c)
         unit = real.get("unit") if real is not None else None
         out.connectors[name] = ("input" if kind == "output" else "output", unit)
