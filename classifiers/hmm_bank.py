@@ -61,12 +61,17 @@ log = logging.getLogger(__name__)
 COVARIANCE_TYPES = ("spherical", "diag", "full", "tied")
 
 
-def _log_normalise(a: np.ndarray, axis: int) -> np.ndarray:
-    """``a - logsumexp(a, axis)``, in place-free numpy (scipy's logsumexp costs ~0.3 ms a call)."""
+def _log_sum_exp(a: np.ndarray, axis: int) -> np.ndarray:
+    """``logsumexp(a, axis)`` keeping the axis, in numpy (scipy's logsumexp costs ~0.3 ms a call)."""
     peak = a.max(axis=axis, keepdims=True)
     peak = np.where(np.isfinite(peak), peak, 0.0)
     with np.errstate(under="ignore", divide="ignore"):
-        return a - (np.log(np.exp(a - peak).sum(axis=axis, keepdims=True)) + peak)
+        return np.log(np.exp(a - peak).sum(axis=axis, keepdims=True)) + peak
+
+
+def _log_normalise(a: np.ndarray, axis: int) -> np.ndarray:
+    """``a - logsumexp(a, axis)``."""
+    return a - _log_sum_exp(a, axis)
 
 
 class BankGMMHMM(GMMHMM):
@@ -93,8 +98,9 @@ class BankGMMHMM(GMMHMM):
     def _compute_log_likelihood(self, X):
         if self.covariance_type != "diag":
             return super()._compute_log_likelihood(X)
-        log_dens = self._log_weighted_densities(X)
-        return (log_dens - _log_normalise(log_dens, axis=2))[:, :, 0]
+        # Directly, not as log_dens - _log_normalise(log_dens): a mixture component whose weight EM
+        # drove to 0 has log density -inf, and -inf - -inf is the NaN that ended such restarts.
+        return _log_sum_exp(self._log_weighted_densities(X), axis=2)[:, :, 0]
 
     def _compute_posteriors_log(self, fwdlattice, bwdlattice):
         with np.errstate(under="ignore"):

@@ -34,3 +34,18 @@ def check_label(label: str, where: str) -> str:
     if label not in CLASSES:
         raise ValueError(f"{where}: unknown class label {label!r}; expected one of {', '.join(CLASSES)}")
     return label
+
+
+#: Words for the parts of a class name, for what a user reads (reports, terminal lines).
+MECHANISM_WORDS = {"SS": "stick-slip", "BB": "bit bounce", "WH": "whirl", "NORMAL": "normal drilling",
+                   UNKNOWN: "out of distribution"}
+SEVERITY_WORDS = {"H": "high", "M": "medium", "L": "low"}
+
+
+def spelled_out(label: str) -> str:
+    """The label with its meaning: ``BB-M: bit bounce, medium``, ``NORMAL: normal drilling``."""
+    mechanism, _, severity = label.partition("-")
+    words = MECHANISM_WORDS.get(mechanism)
+    if words is None:
+        return label
+    return f"{label}: {words}" + (f", {SEVERITY_WORDS[severity]}" if severity in SEVERITY_WORDS else "")

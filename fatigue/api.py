@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fatigue.assessment import Assessment, assess
 from fatigue.fe import InfluenceModel, influence_model
 from fatigue.geometry import JointGeometry, MeshSettings
 from fatigue.loads import DEFAULT_ROTARY_SPEED, validate_history
@@ -27,6 +28,11 @@ class FatigueRun:
     def metadata(self) -> dict:
         return {"geometry_m": asdict(self.geometry), "mesh_settings": asdict(self.mesh_settings),
                 "material": self.material.metadata()}
+
+    def assessment(self) -> Assessment:
+        """What the life means: safety factor against the endurance limit, verdict, estimated data."""
+        _, curve = self.material.criterion(self.prognosis.criterion.name)
+        return assess(self.prognosis, curve, self.material.name, self.material.source)
 
 
 def bit_joint_life(time, loads, geometry: JointGeometry, mesh_settings: MeshSettings, material: Material,

@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import logging
 import math
 import sys
 
 from fatigue.options import CRITERIA, PROJECTIONS
-
-log = logging.getLogger(__name__)
 
 
 def register(subparsers) -> None:
@@ -82,11 +79,12 @@ def run(args: argparse.Namespace) -> int:
                           projection=args.projection, delta_osci=args.delta_osci, rotary_speed=speed,
                           cache_dir=args.cache_dir, screening=not args.no_screening,
                           progress=not args.quiet and sys.stderr.isatty())  # bars for people, not for logs
+    assessment = run_.assessment()
     metadata = {**run_.metadata(), "loads_file": str(args.loads), "rotary_speed_source": speed_source,
-                "skipped_s": args.skip}
+                "skipped_s": args.skip, "assessment": assessment.to_dict()}
     write_outputs(out, run_.model, run_.prognosis, time, loads, metadata)
     p = run_.prognosis
     k = p.critical_index
-    log.info("fatigue: minimum life %.4g h (%.4g s) at node %d, %s; outputs in %s",
-             p.life_hours[k], p.life_seconds[k], p.nodes[k], args.criterion, out)
+    print(f"minimum life {p.life_hours[k]:.4g} h at node {p.nodes[k]} ({args.criterion}): {assessment.text()}; "
+          f"outputs in {out}")
     return 0

@@ -15,21 +15,6 @@ log = logging.getLogger(__name__)
 COARSE_STEP = 5e-3
 
 
-def _progress_bar(total_label: str):
-    from tqdm import tqdm
-
-    bar = tqdm(total=100, desc=total_label, unit="%", file=sys.stderr, disable=not sys.stderr.isatty(),
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
-
-    def update(k, n):
-        bar.n = int(100 * k / n)
-        bar.refresh()
-        if k == n:
-            bar.close()
-
-    return update
-
-
 def _outputs_must_differ(*paths):
     real = [Path(p).resolve() for p in paths if p]
     if len(set(real)) != len(real):
@@ -39,13 +24,16 @@ def _outputs_must_differ(*paths):
 def _simulate(args) -> int:
     from .io import check_writable, write_tables
     from .master import SolverSettings
-    from .run import check_duration, parse_assignments, run_scenario
+    from .run import check_duration, parse_assignments, progress_bar, run_scenario
     from .scenarios import check_seed, get_scenario
     from .ssp import load_system
 
     scenario = get_scenario(args.scenario)
     overrides = parse_assignments(args.set)
-    check_duration(scenario, args.duration)
+    duration = check_duration(scenario, args.duration, labelled=False)
+    if duration <= scenario.settle:
+        log.warning("a %g s run ends within %s's settling time of %g s, after which the downhole truth is "
+                    "measured: it gives no truth label", duration, scenario.name, scenario.settle)
     check_seed(args.seed)
     _outputs_must_differ(args.out, args.loads, args.truth)
     for p in (args.out, args.loads, args.truth):
@@ -75,16 +63,19 @@ def _simulate(args) -> int:
         log.warning("a %g ms communication step is coarse: measured against the monolithic run, the RMS "
                     "differences grow from 0.3 %% at 5 ms to 1 %% at 10 ms and 6 %% at 20 ms (docs/verification.md)", args.step * 1e3)
     result = run_scenario(scenario, args.seed, args.duration, overrides, system, settings,
-                          progress=_progress_bar(f"{scenario.name} seed {args.seed}"))
+                          progress=progress_bar(f"{scenario.name} seed {args.seed}"))
     # all or none: a failure leaves every file that was there as it was
     write_tables([(df, p) for df, p in ((result.measurements, args.out), (result.loads, args.loads),
                                         (result.truth, args.truth)) if p])
     m = result.metrics
-    verdict = "agrees with" if result.label_ok else "CONTRADICTS"
-    print(f"{scenario.name} seed {args.seed}: downhole truth says {result.label} ({verdict} the scenario); "
-          f"SSI {m['stick_slip_index']:.2f}, lift-off {m['liftoff_fraction']:.2f}, "
-          f"load fluctuation {m['load_fluctuation']:.2f}, wall contact {m['wall_contact_duty']:.2f}, "
-          f"whirl ratio {m['whirl_ratio']:.2f}")
+    if not result.label:
+        print(f"{scenario.name} seed {args.seed}: no truth label (the run ends within the settling time)")
+    else:
+        verdict = "agrees with" if result.label_ok else "CONTRADICTS"
+        print(f"{scenario.name} seed {args.seed}: downhole truth says {result.label} ({verdict} the scenario); "
+              f"SSI {m['stick_slip_index']:.2f}, lift-off {m['liftoff_fraction']:.2f}, "
+              f"load fluctuation {m['load_fluctuation']:.2f}, wall contact {m['wall_contact_duty']:.2f}, "
+              f"whirl ratio {m['whirl_ratio']:.2f}")
     print(f"wrote {args.out}" + (f", {args.loads}" if args.loads else "") + (f", {args.truth}" if args.truth else ""))
     return 0
 
@@ -94,7 +85,7 @@ def _emulate(args) -> int:
 
     from .emulate import Perturbation, emulate
     from .io import check_writable, write_table
-    from .run import check_duration
+    from .run import check_duration, progress_bar
     from .scenarios import check_seed, get_scenario
 
     check_writable(args.out)
@@ -107,14 +98,14 @@ def _emulate(args) -> int:
     except ValueError as exc:
         raise InputError(str(exc)) from None
     measured, run = emulate(scenario, args.seed, args.duration, perturbation, daq,
-                            progress=_progress_bar(f"emulating {scenario.name} seed {args.seed}"))
+                            progress=progress_bar(f"emulating {scenario.name} seed {args.seed}"))
     write_table(measured, args.out)
     print(f"{scenario.name} seed {args.seed} on the emulated rig: downhole truth says {run.label}; wrote {args.out}")
     return 0
 
 
 def _twin(args) -> int:
-    from .twin import TwinSettings, follow, run_twin
+    from .twin import TwinSettings, follow, run_twin, summary_lines
 
     from fmus.files import check_output_dir
 
@@ -126,15 +117,9 @@ def _twin(args) -> int:
     if args.follow:
         follow(args.follow, args.model, args.out, settings, max_idle_s=args.max_idle)
         return 0
-    report = run_twin(args.input, args.model, args.out, settings)
-    if report["prognosis"]:
-        p = report["prognosis"]
-        print(f"condition {report['condition']} (posterior {report['posterior'][report['condition']]:.2f}); "
-              f"remaining life {p['identified_life_hours']:.4g} h, posterior-weighted {p['weighted_life_s'] / 3600:.4g} h, "
-              f"worst plausible {p['worst_life_s'] / 3600:.4g} h ({p['worst_condition']})")
-    else:
-        print(f"condition UNKNOWN: {report['statement']}")
+    report = run_twin(args.input, args.model, args.out, settings, progress=sys.stderr.isatty())
     print(f"report: {Path(args.out) / 'report.html'}")
+    print("\n".join(summary_lines(report)))
     return 0
 
 
@@ -146,7 +131,7 @@ def _demo(args) -> int:
     from .io import write_table
     from .scenarios import get_scenario, library
     from .system import builtin_fmu_dir
-    from .twin import TwinSettings, run_twin
+    from .twin import TwinSettings, run_twin, summary_lines
 
     from fmus.files import check_output_dir
 
@@ -175,8 +160,11 @@ def _demo(args) -> int:
     write_table(measured, out / "measurement.csv")
     step(f"running the twin on it (the emulated rig's downhole truth: {run.label})")
     report = run_twin(out / "measurement.csv", model, out / "twin",
-                      TwinSettings(window_s=args.window, duration=args.duration))
-    step(f"identified {report['condition']}; report in {out / 'twin' / 'report.html'}")
+                      TwinSettings(window_s=args.window, duration=args.duration), progress=sys.stderr.isatty())
+    step(f"report in {out / 'twin' / 'report.html'}")
+    *details, last = summary_lines(report)
+    print("\n".join(details))
+    step(last)
     return 0
 
 

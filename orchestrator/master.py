@@ -69,7 +69,10 @@ class _Messages:
         name = instance.decode("utf-8", "replace") if instance else "?"
         text = message.decode("utf-8", "replace") if message else ""
         self.by_instance.setdefault(name, deque(maxlen=20)).append(text)
-        (log.warning if status >= 2 else log.debug)("[%s] %s", name, text)
+        # A call that fails raises a SimulationError carrying the FMU's last message (Slave.fail), the
+        # one line the user reads; logged here as well, an error would be said two or three times
+        # (pythonfmu adds "Fatal py exception encountered ... unknown error"). --debug shows them all.
+        log.debug("[%s] %s", name, text)
 
     def last(self, name: str) -> str:
         """The FMU's own last message (pythonfmu's generic exception line passed over)."""

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from classifiers.labels import UNKNOWN, spelled_out
 from fmus.signals import MEASUREMENTS, TIME
 
 from .io import write_json
@@ -31,15 +32,33 @@ def _png(fig) -> str:
     return base64.b64encode(buf.getvalue()).decode()
 
 
-def fig_measurements(meas) -> str:
+def signal_limits(time, values, settle: float) -> tuple[float, float] | None:
+    """Axis limits from the samples after the start-up, so that its spike (a motor starting from rest
+    draws several times its running current) does not flatten the rest; None for too short a record."""
+    time, values = np.asarray(time), np.asarray(values)
+    later = values[time >= time[0] + settle] if len(time) else values
+    if len(later) < 2 or not np.isfinite(later).all():
+        return None
+    lo, hi = float(later.min()), float(later.max())
+    pad = 0.05 * (hi - lo) or 0.05 * max(abs(hi), 1e-12)
+    return lo - pad, hi + pad
+
+
+def fig_measurements(meas, settle: float) -> str:
     plt = _pyplot()
     fig, axes = plt.subplots(len(MEASUREMENTS), 1, figsize=(9, 7), sharex=True)
+    clipped = False
     for ax, s in zip(axes, MEASUREMENTS):
         ax.plot(meas[TIME.name], meas[s.name], lw=0.6)
+        limits = signal_limits(meas[TIME.name], meas[s.name], settle)
+        if limits is not None:
+            ax.set_ylim(*limits)
+            clipped |= bool((meas[s.name] < limits[0]).any() or (meas[s.name] > limits[1]).any())
         ax.set_ylabel(f"{s.name}\n[{s.unit}]", fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle("Measured surface signals")
+    fig.suptitle("Measured surface signals" + (f" (scaled to the signals after the first {settle:g} s: the start-up "
+                                               "runs off the scale)" if clipped else ""), fontsize=10)
     fig.tight_layout()
     return _png(fig)
 
@@ -77,17 +96,42 @@ def fig_training(bank) -> str:
     return _png(fig)
 
 
+def unknown_stretches(result) -> list[tuple[float, float]]:
+    """Time spans covered by windows answered UNKNOWN (overlapping windows merged)."""
+    spans = []
+    for start, end, label in sorted(zip(result.start_s, result.end_s, result.labels)):
+        if label != UNKNOWN:
+            continue
+        if spans and start <= spans[-1][1]:
+            spans[-1] = (spans[-1][0], max(spans[-1][1], float(end)))
+        else:
+            spans.append((float(start), float(end)))
+    return spans
+
+
+def unknown_summary(result) -> str:
+    """The share of the windows answered UNKNOWN, for the report's summary."""
+    n, k = len(result.labels), sum(label == UNKNOWN for label in result.labels)
+    return (f"{k} of {n} windows ({100 * k / n:.0f} %) are UNKNOWN: out of distribution (a sensor fault or a "
+            "condition never trained); they are shaded in the condition timeline" if k else
+            f"all {n} windows are classified (none UNKNOWN)")
+
+
 def fig_timeline(result) -> str:
     plt = _pyplot()
-    classes = list(result.classes) + ["UNKNOWN"]
-    fig, ax = plt.subplots(figsize=(9, 3))
+    classes = list(result.classes) + [UNKNOWN]
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    for k, (start, end) in enumerate(unknown_stretches(result)):
+        ax.axvspan(start, end, color="0.6", alpha=0.35, lw=0, label="windows answered UNKNOWN" if k == 0 else None)
     mid = 0.5 * (result.start_s + result.end_s)
-    ax.plot(mid, [classes.index(x) for x in result.labels], "o", ms=4, label="window label")
-    for seg in result.timeline:
-        ax.hlines(classes.index(seg.label), seg.start_s, seg.end_s, lw=6, alpha=0.5, color="C1")
-    ax.set_yticks(range(len(classes)), classes, fontsize=7)
+    ax.plot(mid, [classes.index(x) for x in result.labels], "o", ms=4, color="C0", label="window label")
+    for k, seg in enumerate(result.timeline):
+        ax.hlines(classes.index(seg.label), seg.start_s, seg.end_s, lw=6, alpha=0.5, color="C1",
+                  label="smoothed condition" if k == 0 else None)
+    ax.set_yticks(range(len(classes)), [spelled_out(c) for c in classes], fontsize=7)
     ax.set_xlabel("time [s]")
     ax.set_title("condition timeline (Viterbi over conditions)")
+    ax.legend(fontsize=7, loc="upper right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return _png(fig)
@@ -99,7 +143,7 @@ def _img(data: str, caption: str) -> str:
 
 def write_report(report: dict, meas, result, bank, model_dir: Path, out: Path) -> None:
     """Write ``out/report.json`` and ``out/report.html`` (only links to files that exist)."""
-    figures = {"measurements": fig_measurements(meas), "log_likelihoods": fig_log_likelihoods(result),
+    figures = {"measurements": fig_measurements(meas, report["settings"]["settle"]), "log_likelihoods": fig_log_likelihoods(result),
                "training_curves": fig_training(bank), "timeline": fig_timeline(result)}
     prog = report.get("prognosis")
     if prog:
@@ -108,31 +152,34 @@ def write_report(report: dict, meas, result, bank, model_dir: Path, out: Path) -
             png = out / "fatigue" / name
             if png.exists():
                 figures[key] = base64.b64encode(png.read_bytes()).decode()
-    report = dict(report, figures=sorted(figures))
+    report = dict(report, figures=sorted(figures), unknown_stretches_s=unknown_stretches(result))
     write_json(report, out / "report.json")
     parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>drilltwin report</title>",
              "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}img{max-width:100%}"
              "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 8px}</style></head><body>",
              "<h1>drilltwin: vibration condition and remaining life of the bit joint</h1>",
              f"<p>Input: <code>{html.escape(str(report['input']))}</code>; model: <code>{html.escape(str(report['model']))}</code></p>",
-             f"<h2>Identified condition: {html.escape(report['condition'])}</h2>"]
-    if report["condition"] == "UNKNOWN":
+             f"<h2>Identified condition: {html.escape(spelled_out(report['condition']))}</h2>",
+             f"<p>{html.escape(unknown_summary(result))}</p>"]
+    if report["condition"] == UNKNOWN:
         parts.append(f"<p><strong>{html.escape(report['statement'])}</strong></p>")
     parts.append("<table><tr><th>class</th><th>mean posterior</th><th>mean log-likelihood per frame</th></tr>")
     mean_ll = result.avg_ll.mean(axis=0)
     for j, c in enumerate(result.classes):
-        parts.append(f"<tr><td>{c}</td><td>{report['posterior'].get(c, 0.0):.3f}</td><td>{mean_ll[j]:.4f}</td></tr>")
+        parts.append(f"<tr><td>{html.escape(spelled_out(c))}</td><td>{report['posterior'].get(c, 0.0):.3f}</td><td>{mean_ll[j]:.4f}</td></tr>")
     parts.append("</table>")
     if prog:
         parts.append("<h2>Remaining life of the bit joint</h2><table>"
                      "<tr><th>condition</th><th>posterior</th><th>life [h]</th><th>label by truth of the re-run</th><th>load history</th></tr>")
         for c, d in prog["conditions"].items():
-            parts.append(f"<tr><td>{c}</td><td>{d['posterior']:.3f}</td><td>{d['min_life_hours']:.4g}</td>"
+            parts.append(f"<tr><td>{html.escape(spelled_out(c))}</td><td>{d['posterior']:.3f}</td><td>{d['min_life_hours']:.4g}</td>"
                          f"<td>{d['label_by_truth']}</td><td>{'reused from the database' if d['load_history_reused'] else 'simulated'}</td></tr>")
         parts.append("</table>")
         parts.append(f"<p>Life in the identified condition: <b>{prog['identified_life_hours']:.4g} h</b>; "
                      f"posterior-weighted: <b>{prog['weighted_life_s'] / 3600:.4g} h</b>; worst plausible "
                      f"({prog['worst_condition']}): <b>{prog['worst_life_s'] / 3600:.4g} h</b>.</p>")
+        reading = prog["conditions"][prog["identified"]]["assessment"]
+        parts.append(f"<p><strong>What it means:</strong> {html.escape(reading['text'])}.</p>")
         vtu = sorted((out / "fatigue").glob("*.vtu")) if (out / "fatigue").exists() else []
         if vtu:
             rel = vtu[0].relative_to(out)

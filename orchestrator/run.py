@@ -141,18 +141,37 @@ def assess(truth: pd.DataFrame, values: dict, settle: float) -> tuple[dict, str]
     return m, label_from_truth(m)
 
 
-def check_duration(scenario: Scenario, duration: float | None) -> float:
-    """The run's duration [s]: the scenario's when None, else ``duration``, which must be a finite
-    number of seconds longer than the scenario's settling time (the truth metrics start after it)."""
+def check_duration(scenario: Scenario, duration: float | None, labelled: bool = True) -> float:
+    """The run's duration [s]: the scenario's when None, else ``duration``, a positive finite number of
+    seconds; for a run ``labelled`` by its downhole truth, longer than the scenario's settling time
+    (the truth metrics start after it)."""
     if duration is None:
         return scenario.duration
     duration = float(duration)
     if not (math.isfinite(duration) and duration > 0):
         raise InputError(f"the duration must be a positive number of seconds, got {duration:g}")
-    if duration <= scenario.settle:
+    if labelled and duration <= scenario.settle:
         raise InputError(f"the duration ({duration:g} s) must exceed {scenario.name}'s settling time of "
                          f"{scenario.settle:g} s, after which the downhole truth is measured")
     return duration
+
+
+def progress_bar(label: str):
+    """A simulation's progress callback ``update(k, n)`` drawing a bar on a terminal's stderr (none in a log)."""
+    import sys
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=100, desc=label, unit="%", file=sys.stderr, disable=not sys.stderr.isatty(),
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
+
+    def update(k, n):
+        bar.n = int(100 * k / n)
+        bar.refresh()
+        if k == n:
+            bar.close()
+
+    return update
 
 
 def run_scenario(scenario: Scenario, seed: int, duration: float | None = None, overrides: dict | None = None,
@@ -164,7 +183,10 @@ def run_scenario(scenario: Scenario, seed: int, duration: float | None = None, o
     for comp, vals in (overrides or {}).items():
         values.setdefault(comp, {}).update(vals)
     check_values(system, values)
-    duration = check_duration(scenario, duration)
+    duration = check_duration(scenario, duration, labelled=False)
     meas, loads, truth = run_values(system, values, duration, settings, master, progress)
-    metrics, label = assess(truth, values, scenario.settle)
+    if duration > scenario.settle:
+        metrics, label = assess(truth, values, scenario.settle)
+    else:  # the run ends before its downhole truth is measured: no label
+        metrics, label = {}, ""
     return RunResult(scenario.name, seed, values, meas, loads, truth, metrics, label)

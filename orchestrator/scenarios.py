@@ -154,11 +154,15 @@ def get_scenario(name: str) -> Scenario:
     if name in lib:
         return lib[name]
     path = Path(name)
-    if path.suffix == ".toml" and path.exists():
+    if path.suffix == ".toml":
+        if not path.is_file():
+            raise InputError(f"scenario file not found: {path}")
         return load_scenario_file(path)
     import difflib
 
-    near = difflib.get_close_matches(name, list(lib), n=3, cutoff=0.3)
+    folded = {k.casefold(): k for k in lib}  # names are upper case; a user types them in any case
+    near = ([folded[name.casefold()]] if name.casefold() in folded else
+            [folded[k] for k in difflib.get_close_matches(name.casefold(), list(folded), n=3, cutoff=0.3)])
     hint = f" (did you mean {', '.join(near)}?)" if near else ""
     raise InputError(f"unknown scenario {name!r}{hint}; known: {', '.join(lib)}")
 

@@ -134,11 +134,12 @@ def joint_life(loads: pd.DataFrame, rotary_speed: float, settings: TwinSettings,
         "critical_normal": [float(v) for v in prog.normal[k]],
         "equivalent_stress_Pa": float(prog.equivalent_stress[k]),
         "criterion": prog.criterion.name,
+        "assessment": run.assessment().to_dict(),
     }
     if out_dir is not None:
         from fatigue.outputs import write_outputs
 
-        written = write_outputs(out_dir, run.model, prog, t, x, run.metadata())
+        written = write_outputs(out_dir, run.model, prog, t, x, {**run.metadata(), "assessment": summary["assessment"]})
         summary["files"] = {k: str(Path(v).name) for k, v in (written or {}).items()}
     return summary
 
@@ -155,9 +156,14 @@ def combine_lives(lives: dict, posterior: dict) -> dict:
 # ---------------------------------------------------------------------------------------------
 # the whole twin
 # ---------------------------------------------------------------------------------------------
-def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings(), progress=None) -> dict:
-    """Classify ``input_path``, prognose the plausible conditions, write report.json and report.html."""
+def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings(), progress: bool = False) -> dict:
+    """Classify ``input_path``, prognose the plausible conditions, write report.json and report.html.
+
+    ``progress`` draws bars for the reconfigured runs and the fatigue stages on a terminal.
+    """
     from classifiers.hmm_bank import HMMBank
+
+    from .run import progress_bar
 
     out = Path(out_dir)
     bank = HMMBank.load(Path(model_dir))
@@ -180,9 +186,10 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
         plausible = [c for c, p in sorted(posterior.items(), key=lambda kv: -kv[1]) if p >= settings.min_posterior]
         lives, details = {}, {}
         for c in plausible:
-            loads, record, reused = load_history(c, settings, progress)
+            bar = progress_bar(f"re-running {c}") if progress else None
+            loads, record, reused = load_history(c, settings, bar)
             target = out / "fatigue" if c == condition else None
-            life = joint_life(loads, record["mean_rotary_speed"], settings, target)
+            life = joint_life(loads, record["mean_rotary_speed"], settings, target, progress=progress)
             lives[c] = life["min_life_s"]
             details[c] = {**life, "posterior": posterior[c], "load_history_reused": reused,
                           "label_by_truth": record["label_by_truth"]}
@@ -195,6 +202,26 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
 
     write_report(report, meas, result, bank, Path(model_dir), out)
     return report
+
+
+def summary_lines(report: dict) -> list[str]:
+    """What the user reads at the end of a twin run: the condition, the UNKNOWN share, the life and what
+    it means; the last line names the condition and the life."""
+    from classifiers.labels import spelled_out
+
+    condition = report["condition"]
+    windows = report["classification"]["windows"]
+    unknown = sum(w["label"] == UNKNOWN for w in windows)
+    share = f"{unknown} of {len(windows)} windows ({100 * unknown / max(len(windows), 1):.0f} %) UNKNOWN"
+    if not report["prognosis"]:
+        return [f"{share}", f"condition {spelled_out(condition)}: {report['statement']}"]
+    p = report["prognosis"]
+    reading = p["conditions"][condition]["assessment"]
+    return [f"{share}; posterior-weighted life {p['weighted_life_s'] / 3600:.4g} h, worst plausible "
+            f"{p['worst_life_s'] / 3600:.4g} h ({p['worst_condition']})",
+            f"what the life means: {reading['text']}",
+            f"condition {spelled_out(condition)} (posterior {report['posterior'][condition]:.2f}); remaining life "
+            f"of the bit joint {p['identified_life_hours']:.4g} h: {reading['verdict']}"]
 
 
 def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings(), poll_s: float = 0.5,

@@ -42,7 +42,6 @@ def test_set_reaches_structural_parameters(tmp_path, bounce):
     (["--set", "motor.r=1"], "did you mean motor.R?"),
     (["--duration", "0"], "the duration must be a positive number of seconds, got 0"),
     (["--duration", "nan"], "the duration must be a positive number of seconds, got nan"),
-    (["--duration", "0.8"], "must exceed BB-M's settling time of 1 s"),
     (["--seed", "-1"], "the seed must be a non-negative integer, got -1"),
     # outputs that cannot be written are refused before the run, not after it
     (["--loads", "run.csv/loads.csv"], "run.csv/loads.csv: cannot be written"),
