@@ -42,6 +42,7 @@ class Assessment:
     life_hours: float             # shortest life on the joint surface [h] (inf: no damage)
     amplitude_Pa: float | None    # largest equivalent stress amplitude on the searched surface [Pa]
     endurance_limit_Pa: float | None
+    damage_below_limit: bool      # the curve continues below the limit on a second slope (Haibach, mud)
     safety_factor: float | None   # endurance limit / largest amplitude
     no_concern: bool              # the life exceeds any service life
     estimated_data: bool          # the material file flags its fatigue data as estimates
@@ -58,8 +59,9 @@ class Assessment:
         parts = [self.verdict]
         if self.safety_factor is not None:
             parts.append(f"largest equivalent stress amplitude {self.amplitude_Pa / 1e6:.3g} MPa against the "
-                         f"endurance limit {self.endurance_limit_Pa / 1e6:.3g} MPa: fatigue safety factor "
-                         f"{self.safety_factor:.3g}")
+                         f"endurance limit {self.endurance_limit_Pa / 1e6:.3g} MPa"
+                         + (" (below it the curve continues on a second, flatter slope)" if self.damage_below_limit else "")
+                         + f": fatigue safety factor {self.safety_factor:.3g}")
         elif self.amplitude_Pa is not None:
             parts.append(f"largest equivalent stress amplitude {self.amplitude_Pa / 1e6:.3g} MPa; the material's "
                          "curve has no endurance limit")
@@ -83,6 +85,7 @@ def assess(prognosis: Prognosis, curve: LifeCurve, material_name: str, material_
         limit = endurance_limit(curve)
         if amplitude is not None and limit is not None:
             factor = limit / amplitude if amplitude > 0 else math.inf
-    return Assessment(life_hours=life_h, amplitude_Pa=amplitude, endurance_limit_Pa=limit, safety_factor=factor,
+    return Assessment(life_hours=life_h, amplitude_Pa=amplitude, endurance_limit_Pa=limit,
+                      damage_below_limit=limit is not None and not curve.infinite_below, safety_factor=factor,
                       no_concern=life_h > SERVICE_LIFE_HOURS, estimated_data="estimate" in material_source.lower(),
                       material=material_name)

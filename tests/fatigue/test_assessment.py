@@ -54,6 +54,9 @@ def test_no_damage_anywhere_is_an_infinite_life_and_json_ready():
 def test_endurance_limit_of_each_kind_of_curve():
     assert endurance_limit(BASQUIN) == 197e6
     assert endurance_limit(BASQUIN.with_second_slope()) == 197e6  # the knee, below which Haibach's slope runs
+    haibach = assess(_prognosis([1e-30], [5e6]), BASQUIN.with_second_slope(), "steel", "")
+    assert haibach.damage_below_limit and "(below it the curve continues on a second, flatter slope)" in haibach.text()
+    assert not assess(_prognosis([1e-30], [5e6]), BASQUIN, "steel", "").damage_below_limit
     assert endurance_limit(LifeCurve.basquin(737.5e6, -0.09)) is None  # one slope all the way down
     assert endurance_limit(LifeCurve.from_table([100e6, 200e6], [1e7, 1e5])) == 100e6
     single = assess(_prognosis([1e-20], [5e6]), LifeCurve.basquin(737.5e6, -0.09), "steel", "")

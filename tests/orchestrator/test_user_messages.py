@@ -130,3 +130,38 @@ def test_the_last_line_gives_the_condition_and_the_life():
                          "1.074e+35 h: no fatigue concern: the life exceeds any service life")
     unknown = dict(_report(labels=("UNKNOWN",) * 3), condition="UNKNOWN", prognosis=None, statement="no prognosis")
     assert summary_lines(unknown) == ["3 of 3 windows (100 %) UNKNOWN", "condition UNKNOWN: out of distribution: no prognosis"]
+
+
+class _Terminal:
+    """A stderr that says it is a terminal, keeping what is written."""
+
+    def __init__(self):
+        self.text = ""
+
+    def isatty(self):
+        return True
+
+    def write(self, text):
+        self.text += text
+
+    def flush(self):
+        pass
+
+
+def test_a_simulation_shows_its_progress_on_a_terminal_only(monkeypatch):
+    from orchestrator.run import progress_bar
+
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    update = progress_bar("re-running BB-M")
+    update(250, 1000)
+    update(1000, 1000)
+    assert "re-running BB-M:  25%" in terminal.text and "re-running BB-M: 100%" in terminal.text
+
+    log = _Terminal()
+    log.isatty = lambda: False
+    monkeypatch.setattr(sys, "stderr", log)
+    quiet = progress_bar("dataset run")
+    quiet(500, 1000)
+    quiet(1000, 1000)
+    assert log.text == ""
