@@ -109,12 +109,10 @@ def unknown_stretches(result) -> list[tuple[float, float]]:
     return spans
 
 
-def unknown_summary(result) -> str:
-    """The share of the windows answered UNKNOWN, for the report's summary."""
-    n, k = len(result.labels), sum(label == UNKNOWN for label in result.labels)
-    return (f"{k} of {n} windows ({100 * k / n:.0f} %) are UNKNOWN: out of distribution (a sensor fault or a "
-            "condition never trained); they are shaded in the condition timeline" if k else
-            f"all {n} windows are classified (none UNKNOWN)")
+def unknown_share(labels) -> str:
+    """How many of the windows were answered UNKNOWN: "1 of 3 windows (33 %) UNKNOWN"."""
+    n, k = len(labels), sum(label == UNKNOWN for label in labels)
+    return f"{k} of {n} windows ({100 * k / max(n, 1):.0f} %) UNKNOWN"
 
 
 def fig_timeline(result) -> str:
@@ -160,7 +158,9 @@ def write_report(report: dict, meas, result, bank, model_dir: Path, out: Path) -
              "<h1>drilltwin: vibration condition and remaining life of the bit joint</h1>",
              f"<p>Input: <code>{html.escape(str(report['input']))}</code>; model: <code>{html.escape(str(report['model']))}</code></p>",
              f"<h2>Identified condition: {html.escape(spelled_out(report['condition']))}</h2>",
-             f"<p>{html.escape(unknown_summary(result))}</p>"]
+             f"<p>{html.escape(unknown_share(result.labels))}"
+             + (": out of distribution (a sensor fault or a condition never trained), shaded in the condition "
+                "timeline.</p>" if UNKNOWN in result.labels else ".</p>")]
     if report["condition"] == UNKNOWN:
         parts.append(f"<p><strong>{html.escape(report['statement'])}</strong></p>")
     parts.append("<table><tr><th>class</th><th>mean posterior</th><th>mean log-likelihood per frame</th></tr>")

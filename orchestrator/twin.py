@@ -209,10 +209,10 @@ def summary_lines(report: dict) -> list[str]:
     it means; the last line names the condition and the life."""
     from classifiers.labels import spelled_out
 
+    from .report import unknown_share
+
     condition = report["condition"]
-    windows = report["classification"]["windows"]
-    unknown = sum(w["label"] == UNKNOWN for w in windows)
-    share = f"{unknown} of {len(windows)} windows ({100 * unknown / max(len(windows), 1):.0f} %) UNKNOWN"
+    share = unknown_share([w["label"] for w in report["classification"]["windows"]])
     if not report["prognosis"]:
         return [f"{share}", f"condition {spelled_out(condition)}: {report['statement']}"]
     p = report["prognosis"]

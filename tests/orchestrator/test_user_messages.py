@@ -90,12 +90,12 @@ def _classification(labels, starts, window):
 
 
 def test_unknown_windows_are_merged_into_stretches_and_counted():
-    from orchestrator.report import unknown_stretches, unknown_summary
+    from orchestrator.report import unknown_share, unknown_stretches
 
     result = _classification(["UNKNOWN", "UNKNOWN", "BB-M", "BB-M", "UNKNOWN"], [0, 2, 4, 6, 8], 4.0)
     assert unknown_stretches(result) == [(0.0, 6.0), (8.0, 12.0)]
-    assert unknown_summary(result).startswith("3 of 5 windows (60 %) are UNKNOWN")
-    assert unknown_summary(_classification(["BB-M"] * 2, [0, 2], 4.0)) == "all 2 windows are classified (none UNKNOWN)"
+    assert unknown_share(result.labels) == "3 of 5 windows (60 %) UNKNOWN"
+    assert unknown_share(["BB-M"] * 2) == "0 of 2 windows (0 %) UNKNOWN"
 
 
 def test_signal_panels_are_not_scaled_by_the_start_up_spike():
