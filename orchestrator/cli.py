@@ -33,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
             "Digital twin of a vertical drillstring: build the FMUs, run scenarios, generate "
             "training sets, classify surface measurements and predict the bit joint's fatigue life."
         ),
+        epilog="exit status: 0 done; 1 a run or a file operation failed; 2 bad input (one line names it); "
+               "3 a simulation failed or diverged; 130 interrupted",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logging")
     parser.add_argument("--version", action="version", version=f"drilltwin {package_version()}",

@@ -56,6 +56,9 @@ def test_a_diverging_run_is_one_line_with_exit_status_3(tmp_path):
     assert len(lines) == 1 and "diverged" in lines[0], done.stderr
     assert "Fatal py exception" not in done.stderr and "unknown error" not in done.stderr
     assert not (tmp_path / "run.csv").exists()
+    from orchestrator.cli import build_parser
+
+    assert "3 a simulation failed or diverged" in build_parser().epilog  # the status is documented
 
 
 def test_simulate_shorter_than_the_settling_time_runs_and_warns(tmp_path, capsys, caplog, bounce):
