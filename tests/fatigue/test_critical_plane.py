@@ -173,6 +173,10 @@ def test_plane_damage_is_exactly_invariant_when_the_plane_frame_turns_with_the_h
     np.testing.assert_allclose(damage[1], damage[0], rtol=1e-12)
 
 
+#: The history the rotation-invariance ranges were measured on.
+MEASURED_HISTORY_SEED = 20240515
+
+
 def fibonacci_hemisphere(count):
     """(gamma, phi) of ``count`` nearly evenly spread normals with n_z > 0."""
     i = np.arange(count) + 0.5
@@ -182,7 +186,7 @@ def fibonacci_hemisphere(count):
 @pytest.mark.parametrize("projection, about_z, general",
                          [("UN_AXE", (0.93, 1.01), (0.80, 1.03)), ("DEUX_AXES", (0.87, 1.01), (0.85, 1.25))])
 def test_rotation_invariance_of_a_non_proportional_history_holds_to_the_search_resolution(
-        rng, projection, about_z, general):
+        projection, about_z, general):
     # For a non-proportional path the damage is not a smooth function of the normal: the diagonal
     # that UN_AXE / DEUX_AXES project on flips from plane to plane, and the landscape has several
     # peaks. The grid plus local refinement of the two best grid planes (R7.04.04) lands a few per
@@ -191,7 +195,9 @@ def test_rotation_invariance_of_a_non_proportional_history_holds_to_the_search_r
     # (0.9 deg), 40 rotations each: about z (the in-plane frames turn with the history, only the
     # normals move) -5.1..+0.3 % (UN_AXE), -10.4..-1.1 % (DEUX_AXES); general rotations, which
     # also turn the in-plane frames the projections' bounding boxes are drawn in (a property of
-    # Code_Aster's method, kept on purpose), -15.2..+0.9 % and -10.8..+17.7 %. Pinned with margin.
+    # Code_Aster's method, kept on purpose), -15.2..+0.9 % and -10.8..+17.7 %. Pinned with margin,
+    # so the history is part of the test: its own seed, not the suite's.
+    rng = np.random.default_rng(MEASURED_HISTORY_SEED)
     history = random_history(rng)
     search = PlaneSearch(Criterion("MATAKE_MODI_AV", 0.6, 1.2, projection), sslv135_curve())
     gamma, phi = fibonacci_hemisphere(40000)

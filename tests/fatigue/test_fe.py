@@ -142,10 +142,23 @@ def test_peterson_tension_fit_is_12_percent_below_both_fe_models(models, axisymm
         assert 1.10 < kt / expected < 1.16
 
 
-def test_axisymmetric_model_converges_and_matches_peterson_in_torsion():
+def observed_order(values, ratio):
+    """Observed order of convergence p of three solutions on meshes refined by ``ratio`` each time
+    (Richardson): (f1 - f2) / (f2 - f3) = ratio**p; nan when the increments change sign."""
+    f1, f2, f3 = values
+    with np.errstate(invalid="ignore"):
+        return float(np.log((f1 - f2) / (f2 - f3)) / np.log(ratio))
+
+
+def test_axisymmetric_model_converges_at_its_rate_and_matches_peterson_in_torsion():
     tension = [shoulder_kt("tension", 1.5, 0.10, size=h) for h in (0.1, 0.05, 0.025)]
-    steps = np.abs(np.diff(tension))
-    assert steps[1] < 0.5 * steps[0] and steps[1] < 0.005 * tension[-1]  # measured 2.1042, 2.1111, 2.1133
+    # P2 displacements, so stresses of order 2 where the fields are smooth, less along the fillet
+    # arc drawn with straight-sided triangles: measured 2.1042, 2.1111, 2.1133, order 1.65 (1.49
+    # one level finer, at r/80: 2.1141); a first-order stress (P1, or a wrong quadrature) gives 1.
+    p = observed_order(tension, 2.0)
+    assert 1.3 < p < 2.5, p
+    extrapolated = tension[2] + (tension[2] - tension[1]) / (2.0**p - 1.0)
+    assert abs(tension[2] - extrapolated) < 0.002 * extrapolated  # measured 0.05 %
     # torsion, where the photoelastic fit is good: measured 1.3796 vs 1.413, 1.5275 vs 1.560
     for ratio, rd in GEOMETRIES.values():
         assert shoulder_kt("torsion", ratio, rd) == pytest.approx(peterson_kt("torsion", ratio, 1, rd), rel=0.03)
@@ -201,7 +214,10 @@ def test_cache_returns_the_same_tensors(tmp_path):
 
 def test_mesh_refinement_converges(tmp_path):
     # Conforming displacement FE is too stiff: the compliance f.u grows monotonically with
-    # refinement, by shrinking increments; Kt settles.
+    # refinement, by shrinking increments; Kt settles. No rate here: the graded, non-nested gmsh
+    # meshes of the joint are not in the asymptotic range at affordable sizes (one level finer,
+    # fillet_size 0.35, the compliance increments grow again: Fz 1.59, 0.53, 1.70e-12 m/N); the
+    # rate is checked on the axisymmetric reference model, which reaches it.
     g = JointGeometry()
     compliance, kt = [], []
     for size in (1.0, 0.7, 0.5):
