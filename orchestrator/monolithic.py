@@ -65,6 +65,11 @@ def run_monolithic(values: dict, stop_time: float, step_size: float = 1e-3, reco
 #: Relative perturbation of ``perturbed``: 1.2 uV in 12 V, far below any interface error.
 PERTURBATION = 1e-7
 
+#: An RMS value of a run is determinate when the run moves it by less than this (relative) both
+#: at half its internal step and under ``perturbed``: half the co-simulation's 1 % accuracy target,
+#: so that the reference is a number to better than the tolerance it is judged with.
+DETERMINATE_BELOW = 0.005
+
 
 def at_half_step(values: dict) -> dict:
     """The run's ``values`` with the drillstring's internal step at half its default (or set) one."""

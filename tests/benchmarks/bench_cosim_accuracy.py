@@ -45,7 +45,7 @@ import numpy as np
 from fmus.errors import InputError
 from fmus.signals import MEASUREMENTS
 from orchestrator.master import SolverSettings
-from orchestrator.monolithic import PERTURBATION, at_half_step, perturbed, run_monolithic
+from orchestrator.monolithic import DETERMINATE_BELOW, PERTURBATION, at_half_step, perturbed, run_monolithic
 from orchestrator.scenarios import get_scenario, library
 from orchestrator.system import builtin_master
 
@@ -105,7 +105,7 @@ def main():
                     help="compare mean RMS values over seeds 0..N-1 instead of one run per scenario")
     ap.add_argument("--determinacy", type=int, default=0, metavar="N",
                     help="judge single runs of seeds 0..N-1 wherever the monolithic reference determines its own RMS")
-    ap.add_argument("--determinate-below", type=float, default=0.5, metavar="PERCENT",
+    ap.add_argument("--determinate-below", type=float, default=100 * DETERMINATE_BELOW, metavar="PERCENT",
                     help="largest change of the reference under its half step and the perturbation for an "
                          "entry to be judged (default %(default)g %%)")
     ap.add_argument("--out", default="", help="with --determinacy: CSV file of every entry")
@@ -160,6 +160,7 @@ def over_seeds(args, names) -> None:
     print(f"{'scenario':<9}" + "".join(f"{n:>34}" for n in names))
     rng = np.random.default_rng(0)
     worst = {n: (0.0, "") for n in names}
+    means = []  # (scenario, signal, mean RMS co-sim / mean RMS monolithic - 1 [%])
     with builtin_master(SolverSettings(step_size=args.step, method=args.method)) as master:
         for scen in scenarios(args):
             runs = [compare(master, get_scenario(scen).sample(seed), args.duration, args.step, args.skip,
@@ -178,11 +179,16 @@ def over_seeds(args, names) -> None:
                     lo, hi = np.percentile(boot, [2.5, 97.5])
                     diff = 100 * (a.mean() / b.mean() - 1.0)
                     bound = max(abs(lo), abs(hi))
-                    if col == 0 and bound > worst[n][0]:
-                        worst[n] = (bound, scen)
+                    if col == 0:
+                        means.append((scen, n, diff))
+                        if bound > worst[n][0]:
+                            worst[n] = (bound, scen)
                     cells.append(f"{diff:+6.2f} [{lo:+6.2f},{hi:+6.2f}] {np.max(100 * np.abs(a - b) / b):6.2f}")
                 print(f"{scen if col == 0 else '  ' + label:<9}" + "".join(f"{c:>34}" for c in cells), flush=True)
     print("largest |end| of the 95 % interval: " + ", ".join(f"{n} {worst[n][0]:.2f} % ({worst[n][1]})" for n in names))
+    missed = [f"{scen} {n} {diff:+.2f} %" for scen, n, diff in means if abs(diff) > 1.0]
+    print(f"target: every {args.seeds}-seed mean within 1 %: " + ("met" if not missed else "missed on " + ", ".join(missed))
+          + f" (largest {max(means, key=lambda m: abs(m[2]))[2]:+.2f} %)")
 
 
 def determinacy(args, names) -> None:
