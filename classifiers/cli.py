@@ -48,8 +48,13 @@ def register(subparsers) -> None:
                        help=f"classification window, s (default {DEFAULT_WINDOW_S:g}; every run must hold one after "
                             "its start-up)")
     train.add_argument("--frame", type=_positive, default=0.25, help="feature frame, s (default 0.25)")
-    train.add_argument("--daq-copies", type=int, default=0,
-                       help="also train on N copies of every run recorded through the DAQ model (default 0)")
+    train.add_argument("--daq-copies", type=int, default=2,
+                       help="also train on N copies of every run, each recorded through an acquisition chain drawn at "
+                            "random across the DAQ envelope (default 2; 0: the runs as they are)")
+    train.add_argument("--daq-envelope", type=Path, metavar="FILE.toml",
+                       help="the acquisition envelope (sample rates, anti-alias filters, gains, noise, quantisation, "
+                            "offsets) the model must not depend on (default: classifiers/daq_envelope.toml); kept in "
+                            "the model directory")
     train.add_argument("--calibration-data", type=Path, metavar="DIR",
                        help="labelled set of rig (or emulator) runs, disjoint from any evaluation set, on which the "
                             "posterior temperature and floor are fitted (default: the training runs' out-of-fold scores)")
@@ -81,7 +86,12 @@ def register(subparsers) -> None:
                           help="directory for report.json and the confusion PNGs (default ./evaluation)")
     evaluate.add_argument("--window", type=_positive, help="window, s (default: the model's)")
     evaluate.add_argument("--hop", type=_positive, help="hop between windows, s (default: one window)")
-    evaluate.add_argument("--seed", type=int, default=0, help="seed of the fault injection (default 0)")
+    evaluate.add_argument("--seed", type=int, default=0, help="seed of the fault injection and the chains (default 0)")
+    evaluate.add_argument("--without", action="append", default=[], metavar="CHANNEL",
+                          help="remove this channel from every run (repeatable), e.g. lateral_acceleration for the "
+                               "paper's three-channel rig")
+    evaluate.add_argument("--random-chains", action="store_true",
+                          help="record every run through an acquisition chain drawn across the model's DAQ envelope")
     evaluate.add_argument("--json", action="store_true", help="print the report as JSON")
     evaluate.set_defaults(handler=evaluate_command)
 
@@ -95,7 +105,10 @@ def train_command(args: argparse.Namespace) -> int:
     from classifiers.plots import plot_training_curves
     from fmus.files import check_output_dir
 
+    from classifiers.envelope import load_envelope
+
     started = time.perf_counter()
+    envelope = load_envelope(args.daq_envelope)
     runs = read_manifest(args.data)
     check_output_dir(args.out)  # before the training, not after it
     # Each run's start-up transient (its scenario's settle time) is left out, as in evaluation.
@@ -105,7 +118,7 @@ def train_command(args: argparse.Namespace) -> int:
     try:
         bank = HMMBank(n_states=args.states, n_mix=args.mix, covariance_type=args.covariance, n_iter=args.iter,
                        n_restarts=args.restarts, window_s=args.window, frame_s=args.frame, daq_copies=args.daq_copies, n_jobs=args.jobs,
-                       random_state=args.seed)
+                       random_state=args.seed, envelope=envelope)
         bank.fit(tables, list(runs["label"]), run_names=names, progress=sys.stderr.isatty())
     except RunsTooShort as exc:
         longest_settle = float(runs["settle"].max())
@@ -115,7 +128,8 @@ def train_command(args: argparse.Namespace) -> int:
         if isinstance(exc, InputError):
             raise
         raise InputError(str(exc)) from exc
-    metadata = {"data": str(args.data.resolve()), "training_runs": _run_list(runs)}
+    metadata = {"data": str(args.data.resolve()), "training_runs": _run_list(runs),
+                "daq_envelope_file": str(args.daq_envelope.resolve()) if args.daq_envelope else "shipped"}
     if args.calibration_data is not None:
         cal = read_manifest(args.calibration_data)
         cal_tables = [drop_settle(read_measurements(r.path), r.settle) for r in cal.itertuples()]
@@ -149,7 +163,7 @@ def _run_list(runs) -> list[dict]:
 def classify_command(args: argparse.Namespace) -> int:
     """Classify ``--input`` window by window and print labels, scores and the timeline."""
     from classifiers.hmm_bank import HMMBank
-    from classifiers.measurements import read_measurements
+    from classifiers.measurements import CHANNELS, read_measurements
 
     bank = HMMBank.load(args.model)
     table = read_measurements(args.input)
@@ -157,6 +171,16 @@ def classify_command(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
         return 0
+    print(f"acquisition, estimated from the measurement ({result.sample_rate_hz:.6g} Hz):")
+    for entry in result.acquisition:
+        offset = f", offset {entry['offset']:.3g} {entry['unit']}" if entry["offset"] is not None else ""
+        clipped = f", {100 * entry['clipped_share']:.2g} % of samples on its extremes" if entry["clipped_share"] > 1e-3 else ""
+        verdict = f"  OUTSIDE THE ENVELOPE: {entry['outside']}" if "outside" in entry else ""
+        print(f"  {entry['channel']:<22} noise {entry['noise_rms']:.3g} {entry['unit']} rms{offset}{clipped}{verdict}")
+    for channel in CHANNELS:
+        if all(channel not in used for used in result.channels):
+            print(f"  {channel:<22} missing: classified on the other channels (marginalised), with the confidence "
+                  "of a model without it")
     print(f"{'start_s':>8} {'end_s':>8}  {'label':<8} {'p':>6}  {'best avg log-lik':>16}  reason")
     for i, label in enumerate(result.labels):
         j = bank.classes_.index(result.best[i])
@@ -183,15 +207,18 @@ def evaluate_command(args: argparse.Namespace) -> int:
     """Evaluate a model on ``--data``; write report.json and confusion PNGs to ``--out``."""
     from classifiers.evaluation import evaluate_bank
     from classifiers.hmm_bank import HMMBank
-    from classifiers.measurements import read_manifest
+    from classifiers.measurements import CHANNELS, read_manifest
     from classifiers.plots import plot_confusion
     from fmus.files import check_output_dir
 
     bank = HMMBank.load(args.model)
     runs = read_manifest(args.data)
     check_output_dir(args.out)
+    unknown = [c for c in args.without if c not in CHANNELS]
+    if unknown:
+        raise InputError(f"--without {unknown[0]}: not a channel; channels are {', '.join(CHANNELS)}")
     report = evaluate_bank(bank, runs, window_s=args.window, hop_s=args.hop, seed=args.seed,
-                           progress=sys.stderr.isatty())
+                           progress=sys.stderr.isatty(), absent=tuple(args.without), random_chains=args.random_chains)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     for name in ("hmm", "baseline"):
@@ -214,7 +241,8 @@ def evaluate_command(args: argparse.Namespace) -> int:
             print(format_confusion(r["confusion"], indent=10))
     rejection = dict(report.get("rejection", {}))
     by_kind = rejection.pop("fault_windows_by_kind", {})
-    print("rejected as UNKNOWN: " + ", ".join(f"{k} {v:.3f}" for k, v in rejection.items())
+    print("rejected as UNKNOWN (fault windows: UNKNOWN or the faulty channel named): "
+          + ", ".join(f"{k} {v:.3f}" for k, v in rejection.items())
           + "".join(f", fault {k} {v:.3f}" for k, v in by_kind.items()))
     print(f"report and confusion PNGs written to {args.out}")
     return 0

@@ -9,13 +9,19 @@ Reported for the HMM bank and, beside it, the logistic-regression baseline on th
 confusion matrix, accuracy (an ``UNKNOWN`` answer counts as wrong), per-class recall,
 mechanism-level accuracy (SS / BB / WH / NORMAL), expected calibration error of the top
 posterior.  For the bank also: the share of valid windows rejected, and the share of
-sensor-fault windows rejected (:mod:`classifiers.faults`, one fault per window on a random
-channel, kinds in turn), per fault kind.  Windows of a class the bank was never trained on are
-reported as their rejection rate only.
+sensor-fault windows flagged (:mod:`classifiers.faults`, one fault per window on a random
+channel, kinds in turn), per fault kind: answered ``UNKNOWN``, or, for a stuck or dropped
+channel, classified on the other channels with the fault named (the bank marginalises a dead
+channel).  Windows of a class the bank was never trained on are reported as their rejection rate only.
+
+Two options make the set harder the way a rig would: ``absent`` channels are removed from every
+run (the paper's rig had no lateral accelerometer), and ``random_chains`` records every run
+through an acquisition chain drawn across the bank's DAQ envelope (seeded by ``seed`` and the run).
 """
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +36,7 @@ from classifiers.faults import FAULT_KINDS, inject_fault
 from classifiers.features import FrameSettings, frame_features
 from classifiers.hmm_bank import HMMBank
 from classifiers.labels import UNKNOWN, mechanism_of
-from classifiers.measurements import CHANNELS, drop_settle, read_measurements, sample_rate
+from classifiers.measurements import CHANNELS, check_measurements, drop_settle, read_measurements, sample_rate
 
 
 #: Resamples of the run bootstrap of the calibration error.
@@ -76,7 +82,8 @@ def _scores(true: list[str], answer: list[str], confidence: np.ndarray, best: li
 
 
 def evaluate_bank(bank: HMMBank, runs: pd.DataFrame, window_s: float | None = None, hop_s: float | None = None,
-                  seed: int = 0, progress: bool = False) -> dict:
+                  seed: int = 0, progress: bool = False, absent: tuple[str, ...] = (),
+                  random_chains: bool = False) -> dict:
     """Evaluate ``bank`` on the runs of a manifest.
 
     Parameters
@@ -91,6 +98,10 @@ def evaluate_bank(bank: HMMBank, runs: pd.DataFrame, window_s: float | None = No
         Seed of the fault injection.
     progress : bool
         Show a progress bar.
+    absent : tuple of str
+        Channels removed from every run.
+    random_chains : bool
+        Record every run through a chain drawn across the bank's envelope first.
 
     Returns
     -------
@@ -115,12 +126,18 @@ def evaluate_bank(bank: HMMBank, runs: pd.DataFrame, window_s: float | None = No
             continue
         used += 1
         label_mismatch += int(not row.label_ok)
-        table = drop_settle(read_measurements(row.path), row.settle)
+        table = read_measurements(row.path)
+        if random_chains:
+            # The whole run, start-up included, goes through the chain (a clipped start-up current).
+            chain_rng = np.random.default_rng([seed, zlib.crc32(str(row.run_id).encode())])
+            table = check_measurements(bank.envelope_.record(table, chain_rng), str(row.path))
+        table = drop_settle(table, row.settle).assign(**{c: np.nan for c in absent})
         result = bank.classify_frame(table, window_s=window_s, hop_s=hop_s, source=str(row.path))
         if row.label not in bank.classes_:
             untrained_answers.extend(result.labels)
             continue
-        frames = bank._scale(frame_features(table, settings))
+        # The baseline has no marginal form: an absent channel's scaled features sit at their mean.
+        frames = np.nan_to_num(bank._scale(frame_features(table, settings, bank.floor_var_)))
         fs = sample_rate(table)
         spf = settings.samples_per_frame(fs)
         t0 = float(table["time"].iloc[0])
@@ -138,8 +155,10 @@ def evaluate_bank(bank: HMMBank, runs: pd.DataFrame, window_s: float | None = No
             kind = FAULT_KINDS[fault_turn % len(FAULT_KINDS)]
             fault_turn += 1
             piece = table.iloc[first * spf : (first + window_frames) * spf].reset_index(drop=True)
-            faulty = inject_fault(piece, kind, CHANNELS[rng.integers(len(CHANNELS))], rng)
-            fault_rejected[kind].append(bank.predict([faulty])[0] == UNKNOWN)
+            present = [c for c in CHANNELS if c not in absent]
+            channel = present[rng.integers(len(present))]
+            scored = bank._whole([inject_fault(piece, kind, channel, rng)])[0]
+            fault_rejected[kind].append(scored.labels[0] == UNKNOWN or channel in scored.reasons[0])
     if not true and not untrained_answers:
         raise InputError(f"no evaluation run left: all {skipped} run(s) were used to train or calibrate the model")
     report = {"runs": {"used": used, "skipped_trained_on": skipped, "label_ok_false": label_mismatch}}

@@ -1,37 +1,60 @@
-"""Frame features: the observation sequence an HMM sees.
+"""Frame features: the observation sequence an HMM sees, made not to depend on the acquisition chain.
 
 A window of surface measurements is cut into short frames (default 0.25 s, several per stick-slip
 period and about one bit-bounce impact per frame at lab speeds); each frame gives a few statistics
 per channel, and the sequence of frames is what the HMM models.  Severity lives in amplitude, so
 nothing is normalised per window: the one global scaler of the bank acts on these raw features.
 
-Statistics of a frame ``x`` (``n`` samples at rate ``fs``), per channel:
+What a DAQ changes and the physics does not must not move the features (issue 14; the envelope is
+:mod:`classifiers.envelope`).  So, per channel, before any statistic:
+
+1. **One band, one rate.**  The recording is resampled onto :data:`CANONICAL_RATE_HZ` through a
+   zero-phase band limit (flat to :data:`PASS_HZ`, a raised-cosine edge to :data:`BAND_HZ`,
+   applied to the recording's spectrum after its end-to-end line is taken out, so the recording
+   needs no periodic extension).  Whatever the sample rate (500 Hz to 10 kHz) and anti-alias
+   filter (any order from 0.35 of the rate, which passes 175 Hz or more), the features see the
+   same 0-100 Hz, which holds the platform ring of bit bounce (50-100 Hz) and the stick-slip and
+   spin content of the current and speed.
+2. **Offsets out.**  A signed acceleration is zero-mean physically: its frame means carry only the
+   sensor's offset and are no feature (the mean of the current and speed is a level: load torque,
+   operating speed).
+3. **The noise floor from the measurement itself.**  White noise (sensor noise and quantisation)
+   is flat up to the Nyquist frequency, while the drillstring's spectrum falls steeply above
+   200 Hz and is cut by the anti-alias filter; :func:`white_noise_rms` reads the level in the
+   recording's top band (:data:`NOISE_BAND` of the sample rate: the median periodogram over its
+   bins, median over 0.25 s frames).  Its share in the feature band, ``n_B^2``, is subtracted
+   from each frame's variance, at most the envelope's own in-band floor ``F^2``
+   (:func:`band_floor`: the envelope's largest white noise at its lowest rate), and ``F^2`` is
+   added back: every statistic is that of the signal plus exactly the floor noise, whatever noise
+   the chain had.  Below ``F`` a signal is not told apart from noise (the envelope allows that much).
+
+Statistics of a frame ``y`` of the band-limited signal (``n`` samples at ``f_c``), per channel,
+with ``v = max(var(y) - n_B^2, 0) + F^2``:
 
 ``mean``
-    Level of the channel (load torque in the current, operating speed).  Not used for the signed
-    axial and lateral accelerations, whose frame means are zero physically and carry only the
-    sensor's offset error (the DAQ draws a new one per run).
+    Level of the channel (current and speed only).
 ``log_std``
-    ``log10(std(x) + floor)``: vibration amplitude; the floor (below any sensor's noise) keeps
-    noise-free simulated channels finite.
-``log_crest``
-    ``log10((max|x - mean| + floor) / (std + floor))``: impulsiveness (bit-bounce impacts).
+    ``0.5 log10(v)``: vibration amplitude above the floor.
+``log_kurt``
+    ``log10(max(3 + k_4 / v^2, 1))`` with ``k_4`` the frame's fourth cumulant: impulsiveness
+    (bit-bounce impacts).  Gaussian noise adds nothing to ``k_4``, so only ``v`` carries the floor.
 ``log_freq``
-    ``log10(fs / (2 pi) * std(diff x) / (std + floor) + 0.1 Hz)``: the mean frequency of the
-    frame's spectrum (Rice's formula for a stationary process), separating forward from backward
-    whirl and stick-slip from bounce.
+    ``log10(sqrt(d / v) / (2 pi) + 0.1 Hz)`` with ``d = max(var(f_c diff y) - D n_B^2, 0) + D F^2``:
+    the mean frequency of the frame's spectrum (Rice's formula), noise replaced by the floor the
+    same way; ``D`` is the derivative variance per unit variance of band-limited white noise
+    (:data:`DERIVATIVE_GAIN`).  Separates forward from backward whirl and stick-slip from bounce.
 ``log_h2``
-    ``log10(a_2 / (sqrt(2) std) + s_0)`` over a context of :data:`SPIN_CONTEXT_S` around the frame
-    (several turns; a frame is less than half a turn): ``a_2`` is the Hann-windowed amplitude of the
-    channel at twice the spin frequency (the context's mean rotary speed), so the statistic is the
-    share of the channel's fluctuation at the second spin harmonic.  ``s_0 = sqrt(2 sum w^2) / sum w``
-    is the share a structureless (white) fluctuation shows at any one frequency (0.039 for 2 s at
-    1 kHz): shares below it are not told from noise, and the offset keeps them from being
-    features (a bit bouncing over the three-lobed cam has almost all its speed ripple at three
-    times the spin, a second-harmonic share of 0.2-0.5 %).  Forward whirl touches the wall
-    once a turn for a share of the turn (its wall-contact duty, the whirl severity); the speed
-    fluctuation's second-harmonic share grows with that duty (Spearman 0.70 over the forward-whirl
-    runs of a 15 %-model-varied training set, where the frame statistics reach at most 0.35).
+    ``log10(a_2 / (sqrt(2 v_c)) + s_0)`` over a context of :data:`SPIN_CONTEXT_S` around the frame
+    (several turns): ``a_2`` is the Hann-windowed amplitude of the channel at twice the spin
+    frequency (the context's mean rotary speed; its mean square with the noise's part replaced by
+    the floor's), ``v_c`` the context's variance above the floor,
+    so the statistic is the share of the channel's fluctuation at the second spin harmonic; ``s_0
+    = sqrt(2 sum w^2) / sum w`` is the share a structureless fluctuation shows at any one frequency.
+    Forward whirl touches the wall once a turn for a share of the turn (its wall-contact duty, the
+    whirl severity); the speed fluctuation's second-harmonic share grows with that duty.
+
+A channel the table lacks (all NaN, :func:`classifiers.measurements.check_measurements`) gives NaN
+features; the bank marginalises them.
 """
 
 from __future__ import annotations
@@ -40,20 +63,16 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-
-from fmus.signals import MEASUREMENTS
+from scipy.fft import irfft, next_fast_len, rfft, rfftfreq
 
 from classifiers.measurements import CHANNELS, sample_rate
 
-#: Amplitude floor of each unit, far below the noise of the paper's sensors (Table 1), in SI units.
-NOISE_FLOOR: dict[str, float] = {"A": 1e-4, "m/s2": 1e-3, "rad/s": 1e-4}
-
 #: Statistics computed for each channel.  The names are checked against fmus.signals at import.
 CHANNEL_STATISTICS: dict[str, tuple[str, ...]] = {
-    "motor_current": ("mean", "log_std", "log_crest", "log_freq"),
-    "axial_acceleration": ("log_std", "log_crest", "log_freq"),
-    "rotary_speed": ("mean", "log_std", "log_crest", "log_freq", "log_h2"),
-    "lateral_acceleration": ("log_std", "log_crest", "log_freq"),
+    "motor_current": ("mean", "log_std", "log_kurt", "log_freq"),
+    "axial_acceleration": ("log_std", "log_kurt", "log_freq"),
+    "rotary_speed": ("mean", "log_std", "log_kurt", "log_freq", "log_h2"),
+    "lateral_acceleration": ("log_std", "log_kurt", "log_freq"),
 }
 if tuple(CHANNEL_STATISTICS) != CHANNELS:
     raise ImportError(f"classifiers.features: CHANNEL_STATISTICS {tuple(CHANNEL_STATISTICS)} != fmus.signals channels {CHANNELS}")
@@ -63,10 +82,46 @@ FEATURE_NAMES: tuple[str, ...] = tuple(
     f"{channel}.{stat}" for channel, stats in CHANNEL_STATISTICS.items() for stat in stats
 )
 
+#: Channel index (``CHANNELS`` order) of every feature, shape (n_features,).
+FEATURE_CHANNEL: np.ndarray = np.array([CHANNELS.index(name.split(".")[0]) for name in FEATURE_NAMES])
+
+#: Rate of the band-limited signals the statistics are computed on, Hz (the envelope's lowest rate).
+CANONICAL_RATE_HZ = 500.0
+#: Feature band: flat to PASS_HZ, raised-cosine edge to BAND_HZ.
+PASS_HZ = 80.0
+BAND_HZ = 100.0
+#: Band of the white-noise estimate, as fractions of the recording's sample rate.
+NOISE_BAND = (0.40, 0.49)
+
 _FREQ_OFFSET_HZ = 0.1
 
 #: Context of the spin-harmonic statistic, s (about three and a half turns at the lab's 11 rad/s).
 SPIN_CONTEXT_S = 2.0
+
+
+def _band_gain(f: np.ndarray) -> np.ndarray:
+    """Amplitude response of the feature band at frequencies ``f`` (Hz)."""
+    edge = np.clip((f - PASS_HZ) / (BAND_HZ - PASS_HZ), 0.0, 1.0)
+    return 0.5 * (1.0 + np.cos(np.pi * edge))
+
+
+def _band_integrals() -> tuple[float, float]:
+    f = np.linspace(0.0, 0.5 * CANONICAL_RATE_HZ, 200001)
+    power = _band_gain(f) ** 2
+    derivative = (2.0 * CANONICAL_RATE_HZ * np.sin(np.pi * f / CANONICAL_RATE_HZ)) ** 2
+    width = float(np.trapezoid(power, f))
+    return width, float(np.trapezoid(power * derivative, f)) / width
+
+
+#: Noise-equivalent width of the feature band (Hz), and ``D``: variance of ``f_c diff y`` per unit
+#: variance of band-limited white noise ``y`` ((rad/s)^2).
+BAND_WIDTH_HZ, DERIVATIVE_GAIN = _band_integrals()
+
+
+def band_floor(max_white_rms: np.ndarray, min_rate_hz: float) -> np.ndarray:
+    """In-band floor variance ``F^2`` of each channel: the largest white noise of an envelope,
+    ``max_white_rms`` (rms at the sample rate, channel units), at its lowest rate ``min_rate_hz``."""
+    return np.asarray(max_white_rms, dtype=float) ** 2 * BAND_WIDTH_HZ / (0.5 * min_rate_hz)
 
 
 @dataclass(frozen=True)
@@ -84,6 +139,7 @@ class FrameSettings:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.frame_s) and self.frame_s > 0):
             raise ValueError(f"frame_s must be a positive number of seconds, got {self.frame_s!r}")
+        self.samples_per_frame(CANONICAL_RATE_HZ)
 
     def samples_per_frame(self, fs: float) -> int:
         """Number of samples in one frame at sample rate ``fs`` (Hz); at least 8 are needed."""
@@ -97,7 +153,56 @@ class FrameSettings:
         return int(round(seconds / self.frame_s))
 
 
-def frame_features(df: pd.DataFrame, settings: FrameSettings) -> np.ndarray:
+def band_limited(x: np.ndarray, fs: float) -> np.ndarray:
+    """``x`` (sampled at ``fs`` Hz) in the feature band, resampled to :data:`CANONICAL_RATE_HZ`.
+
+    Returns the ``round(len(x) * f_c / fs)`` samples from ``x``'s first instant on.
+    """
+    n = len(x)
+    m = max(2, int(round(n * CANONICAL_RATE_HZ / fs)))
+    trend = x[0] + (x[-1] - x[0]) * np.arange(n) / max(1, n - 1)
+    # The residual starts and ends at zero, so zero padding to a fast FFT length adds no edge.
+    padded = next_fast_len(n, real=True)
+    spectrum = rfft(x - trend, padded) * _band_gain(rfftfreq(padded, 1.0 / fs))
+    out = max(m, int(round(padded * CANONICAL_RATE_HZ / fs)))
+    kept = np.zeros(out // 2 + 1, dtype=complex)
+    k = min(len(kept), len(spectrum))
+    kept[:k] = spectrum[:k]
+    y = irfft(kept, out)[:m] * (out / padded)
+    return y + np.interp(np.arange(m) * (padded / out), np.arange(n), trend)
+
+
+def white_noise_rms(x: np.ndarray, fs: float, frame_s: float = 0.25) -> float:
+    """Rms of the white noise on ``x`` (at ``fs`` Hz, the units of ``x``), read in :data:`NOISE_BAND`.
+
+    The periodogram of a 0.25 s Hann-windowed frame is exponentially distributed about the noise's
+    spectral density, whose median is ``ln 2`` of the mean; the median over the band's bins, then
+    over the frames, is robust to spectral lines and intermittent impacts.
+    """
+    n = max(8, int(round(frame_s * fs)))
+    n_frames = len(x) // n
+    if n_frames == 0:
+        return float("nan")
+    frames = x[: n_frames * n].reshape(n_frames, n)
+    window = np.hanning(n)
+    spectrum = np.fft.rfft((frames - frames.mean(axis=1, keepdims=True)) * window, axis=1)
+    density = 2.0 * np.abs(spectrum) ** 2 / (fs * np.sum(window**2))
+    f = np.fft.rfftfreq(n, 1.0 / fs)
+    band = (f >= NOISE_BAND[0] * fs) & (f <= NOISE_BAND[1] * fs)
+    if not band.any():
+        return float("nan")
+    level = float(np.median(np.median(density[:, band], axis=1))) / np.log(2.0)
+    return float(np.sqrt(level * 0.5 * fs))
+
+
+def noise_rms(df: pd.DataFrame) -> np.ndarray:
+    """:func:`white_noise_rms` of every channel of a checked table, shape (n_channels,); NaN if absent."""
+    fs = sample_rate(df)
+    return np.array([white_noise_rms(df[c].to_numpy(dtype=float), fs) for c in CHANNELS])
+
+
+def frame_features(df: pd.DataFrame, settings: FrameSettings, floor_var: np.ndarray,
+                   noise: np.ndarray | None = None) -> np.ndarray:
     """Frame features of a checked measurement table.
 
     Parameters
@@ -106,40 +211,60 @@ def frame_features(df: pd.DataFrame, settings: FrameSettings) -> np.ndarray:
         Checked measurement table (:func:`classifiers.measurements.check_measurements`).
     settings : FrameSettings
         Frame length.
+    floor_var : numpy.ndarray, shape (n_channels,)
+        In-band floor variance ``F^2`` of each channel (:func:`band_floor`), channel units squared.
+    noise : numpy.ndarray, shape (n_channels,), optional
+        White-noise rms of each channel (default: :func:`noise_rms` of ``df``).
 
     Returns
     -------
     numpy.ndarray, shape (n_frames, len(FEATURE_NAMES))
-        One row per whole frame (a trailing partial frame is dropped), columns in
-        :data:`FEATURE_NAMES` order, units as described in the module docstring.
+        One row per whole frame of the band-limited signals (a trailing partial frame is dropped),
+        columns in :data:`FEATURE_NAMES` order, units as described in the module docstring; NaN
+        columns for a channel the table lacks.
     """
     fs = sample_rate(df)
-    n = settings.samples_per_frame(fs)
-    n_frames = len(df) // n
+    fc = CANONICAL_RATE_HZ
+    n = settings.samples_per_frame(fc)
+    floor_var = np.asarray(floor_var, dtype=float)
+    noise = noise_rms(df) if noise is None else np.asarray(noise, dtype=float)
+    signals = {}
+    for channel in CHANNELS:
+        x = df[channel].to_numpy(dtype=float)
+        signals[channel] = None if np.isnan(x).all() else band_limited(x, fs)
+    length = min(len(y) for y in signals.values() if y is not None) if any(y is not None for y in signals.values()) else 0
+    n_frames = length // n
     if n_frames == 0:
         return np.empty((0, len(FEATURE_NAMES)))
-    units = {s.name: s.unit for s in MEASUREMENTS}
-    speed = df["rotary_speed"].to_numpy(dtype=float)[: n_frames * n]
+    speed = signals["rotary_speed"]
     columns = []
-    for channel, stats in CHANNEL_STATISTICS.items():
-        floor = NOISE_FLOOR[units[channel]]
-        x = df[channel].to_numpy(dtype=float)[: n_frames * n].reshape(n_frames, n)
-        mean = x.mean(axis=1)
-        std = x.std(axis=1)
+    for j, (channel, stats) in enumerate(CHANNEL_STATISTICS.items()):
+        y = signals[channel]
+        if y is None:
+            columns.extend(np.full(n_frames, np.nan) for _ in stats)
+            continue
+        frames = y[: n_frames * n].reshape(n_frames, n)
+        floor = floor_var[j]
+        # The measurement's in-band noise, taken out at most down to the envelope's floor.
+        removed = min(noise[j] ** 2 * BAND_WIDTH_HZ / (0.5 * fs), floor) if np.isfinite(noise[j]) else 0.0
+        mean = frames.mean(axis=1)
+        dev = frames - mean[:, None]
+        var = np.maximum(dev.var(axis=1) - removed, 0.0) + floor
         values = {
             "mean": lambda: mean,
-            "log_std": lambda: np.log10(std + floor),
-            "log_crest": lambda: np.log10((np.abs(x - mean[:, None]).max(axis=1) + floor) / (std + floor)),
-            "log_freq": lambda: np.log10(
-                fs / (2 * np.pi) * np.diff(x, axis=1).std(axis=1) / (std + floor) + _FREQ_OFFSET_HZ
-            ),
-            "log_h2": lambda: _spin_harmonic_share(x.ravel(), speed, fs, n, floor, 2),
+            "log_std": lambda: 0.5 * np.log10(var),
+            "log_kurt": lambda: np.log10(np.maximum(3.0 + ((dev**4).mean(axis=1) - 3.0 * dev.var(axis=1) ** 2) / var**2, 1.0)),
+            "log_freq": lambda: np.log10(np.sqrt(
+                (np.maximum((fc * np.diff(frames, axis=1)).var(axis=1) - DERIVATIVE_GAIN * removed, 0.0)
+                 + DERIVATIVE_GAIN * floor) / var) / (2 * np.pi) + _FREQ_OFFSET_HZ),
+            "log_h2": lambda: _spin_harmonic_share(y[: n_frames * n], speed[: n_frames * n], fc, n, removed, floor, 2),
         }
         columns.extend(values[stat]() for stat in stats)
     return np.column_stack(columns)
 
 
-def _spin_harmonic_share(x: np.ndarray, speed: np.ndarray, fs: float, n: int, floor: float, harmonic: int) -> np.ndarray:
+def _spin_harmonic_share(x: np.ndarray, speed: np.ndarray, fs: float, n: int, removed: float, floor: float,
+                         harmonic: int) -> np.ndarray:
     """``log_h2`` of every frame: ``x`` and ``speed`` hold whole frames of ``n`` samples.
 
     Frame ``i``'s context is the :data:`SPIN_CONTEXT_S` of whole frames centred on it, shifted inside
@@ -151,6 +276,9 @@ def _spin_harmonic_share(x: np.ndarray, speed: np.ndarray, fs: float, n: int, fl
     window = np.hanning(length)
     gain = 2.0 / window.sum()
     noise_share = np.sqrt(2.0 * np.sum(window**2)) / window.sum()  # s_0 of the module docstring
+    # Mean square amplitude of band-limited white noise of unit variance (flat density 1 / BAND_WIDTH_HZ,
+    # per-sample variance fs / (2 BAND_WIDTH_HZ) as white noise) at any frequency of the band.
+    noise_power = gain**2 * np.sum(window**2) * fs / (2.0 * BAND_WIDTH_HZ)
     t = np.arange(length) / fs
     starts = np.clip(np.arange(n_frames) - c // 2, 0, n_frames - c)
     share = {}
@@ -159,7 +287,10 @@ def _spin_harmonic_share(x: np.ndarray, speed: np.ndarray, fs: float, n: int, fl
         spin = abs(float(speed[s * n : s * n + length].mean()))
         dev = piece - piece.mean()
         amplitude = gain * abs(np.dot(window * dev, np.exp(-1j * harmonic * spin * t)))
-        share[s] = np.log10(amplitude / (np.sqrt(2.0) * dev.std() + floor) + noise_share)
+        # The noise's part of the amplitude, mean square per unit in-band variance, replaced by the floor's.
+        amplitude2 = max(amplitude**2 - noise_power * removed, 0.0) + noise_power * floor
+        spread = np.sqrt(2.0 * (max(dev.var() - removed, 0.0) + floor))
+        share[s] = np.log10(np.sqrt(amplitude2) / spread + noise_share)
     return np.array([share[s] for s in starts])
 
 

@@ -58,17 +58,41 @@ class RunsTooShort(ValueError):
 
 from classifiers import calibration
 from classifiers.baseline import baseline_proba, fit_baseline, window_summary
-from classifiers.daq import DAQSettings, acquire
 from classifiers import DEFAULT_WINDOW_S
-from classifiers.features import FEATURE_NAMES, FrameSettings, frame_features, window_starts
+from classifiers.envelope import DAQEnvelope, load_envelope
+from classifiers.features import (FEATURE_CHANNEL, FEATURE_NAMES, FrameSettings, band_floor, frame_features, noise_rms,
+                                  window_starts)
 from classifiers.labels import CLASSES, UNKNOWN, check_label
-from classifiers.measurements import check_measurements, sample_rate
+from classifiers.measurements import CHANNELS, UNITS, check_measurements, sample_rate
 from classifiers.sanity import SensorLimits, window_statistics
 from classifiers.timeline import Segment, condition_timeline
 
 log = logging.getLogger(__name__)
 
 COVARIANCE_TYPES = ("spherical", "diag", "full", "tied")
+
+#: Channels that may be absent from a window, marginalised: none, or any one.
+CHANNEL_SUBSETS: tuple[tuple[str, ...], ...] = ((),) + tuple((c,) for c in CHANNELS)
+
+#: A measurement's noise estimate above this many times the largest any training chain gave (and
+#: the envelope's own upper end) is outside the envelope.
+NOISE_MARGIN = 1.5
+#: Relative tolerance of the envelope's sample-rate bounds.
+RATE_TOLERANCE = 0.01
+
+
+def _kept_features(absent: tuple[str, ...]) -> np.ndarray:
+    """Features left when the ``absent`` channels are marginalised out, boolean shape (n_features,)."""
+    return ~np.isin(FEATURE_CHANNEL, [CHANNELS.index(c) for c in absent])
+
+
+@dataclass(frozen=True)
+class SubsetCalibration:
+    """Posterior temperature and floor and per-class likelihood thresholds of one channel subset."""
+
+    temperature: float
+    posterior_floor: float
+    ll_threshold: np.ndarray
 
 
 def _log_normalise(a: np.ndarray, axis: int) -> np.ndarray:
@@ -240,6 +264,23 @@ def build_gmmhmm(arrays: dict[str, np.ndarray], covariance_type: str) -> GMMHMM:
     return model
 
 
+def marginal_arrays(arrays: dict[str, np.ndarray], covariance_type: str, keep: np.ndarray) -> dict[str, np.ndarray]:
+    """Fitted arrays of the model of the features ``keep`` (boolean, shape (n_features,)) alone.
+
+    The marginal of a Gaussian over some of its dimensions is the Gaussian of those dimensions'
+    means and covariance block, so every state's emission mixture loses the absent dimensions and
+    nothing else; transitions and mixture weights stay.
+    """
+    out = dict(arrays)
+    out["means"] = arrays["means"][..., keep]
+    covars = arrays["covars"]
+    if covariance_type == "diag":
+        out["covars"] = covars[..., keep]
+    elif covariance_type in ("full", "tied"):
+        out["covars"] = covars[..., keep, :][..., keep]
+    return out
+
+
 def _average_log_likelihood(models: list[GMMHMM], scaled: np.ndarray, starts: np.ndarray, window_frames: int) -> np.ndarray:
     """Average log-likelihood per frame (nats), shape (n_windows, n_models), of windows of scaled frames."""
     out = np.empty((len(starts), len(models)))
@@ -270,9 +311,18 @@ class Classification:
     posterior : numpy.ndarray, shape (n_windows, n_classes)
         Calibrated class probabilities (they describe the trained classes only).
     reasons : list of str
-        Why a window was rejected (``''`` if it was not).
+        Why a window was rejected, or on which channels it was classified when one was missing
+        or dead (``''`` if neither).
     timeline : list of Segment
         Smoothed conditions over time.
+    channels : list of tuple of str
+        Channels each window was classified on (all of them unless one was missing or dead).
+    acquisition : list of dict
+        Per channel, what the measurement's chain did as estimated from it (``channel``,
+        ``noise_rms``, ``offset``, ``clipped_share``, ``unit``) and, when outside the bank's DAQ
+        envelope, ``outside``: by how much.
+    sample_rate_hz : float
+        The measurement's sample rate.
     """
 
     classes: tuple[str, ...]
@@ -284,6 +334,9 @@ class Classification:
     posterior: np.ndarray
     reasons: list[str]
     timeline: list[Segment] = field(default_factory=list)
+    channels: list[tuple[str, ...]] = field(default_factory=list)
+    acquisition: list[dict] = field(default_factory=list)
+    sample_rate_hz: float = float("nan")
 
     def to_frame(self) -> pd.DataFrame:
         """One row per window: bounds, label, reason, then ``ll.CLASS`` and ``p.CLASS`` columns."""
@@ -300,14 +353,15 @@ class Classification:
         windows = [
             {
                 "start_s": float(self.start_s[i]), "end_s": float(self.end_s[i]), "label": self.labels[i],
-                "best": self.best[i], "reason": self.reasons[i],
+                "best": self.best[i], "reason": self.reasons[i], "channels": list(self.channels[i]),
                 "avg_log_likelihood": {c: float(self.avg_ll[i, j]) for j, c in enumerate(self.classes)},
                 "posterior": {c: float(self.posterior[i, j]) for j, c in enumerate(self.classes)},
             }
             for i in range(len(self.labels))
         ]
         timeline = [{"start_s": s.start_s, "end_s": s.end_s, "label": s.label} for s in self.timeline]
-        return {"classes": list(self.classes), "windows": windows, "timeline": timeline}
+        return {"classes": list(self.classes), "sample_rate_hz": self.sample_rate_hz, "acquisition": self.acquisition,
+                "windows": windows, "timeline": timeline}
 
 
 @dataclass(frozen=True)
@@ -365,10 +419,14 @@ class HMMBank:
     mean_dwell_s : float
         Expected time in one condition for the smoothed timeline (s).
     daq_copies : int
-        Extra copies of every training run recorded through :func:`classifiers.daq.acquire`
-        (default :class:`classifiers.daq.DAQSettings`, fresh gain, offset and noise per copy), so the
-        bank also learns what the measurement chain does to the signals.  0: train on the runs as
-        given.
+        Extra copies of every training run, each recorded through an acquisition chain drawn at
+        random across ``envelope`` (:meth:`classifiers.envelope.DAQEnvelope.record`), so that the
+        bank learns the classes over every chain the envelope allows (default 2).  0: train on the
+        runs as given.
+    envelope : DAQEnvelope, optional
+        The declared acquisition envelope (default: :data:`classifiers.envelope.DEFAULT_ENVELOPE`):
+        where the copies' chains are drawn, the features' noise floors, and what ``classify``
+        checks a measurement against.  Not part of :meth:`get_params` (saved on its own).
     n_jobs : int
         Processes fitting class models in parallel (1: in this process).
     random_state : int
@@ -378,7 +436,8 @@ class HMMBank:
     def __init__(self, n_states: int = 4, n_mix: int = 2, covariance_type: str = "diag", n_iter: int = 50,
                  tol: float = 1e-2, n_restarts: int = 3, covariance_floor: float = 1e-2, frame_s: float = 0.25,
                  window_s: float = DEFAULT_WINDOW_S, calibration_folds: int = 4, unknown_sigma: float = 5.0,
-                 mean_dwell_s: float = 30.0, daq_copies: int = 0, n_jobs: int = 2, random_state: int = 0):
+                 mean_dwell_s: float = 30.0, daq_copies: int = 2, n_jobs: int = 2, random_state: int = 0,
+                 envelope: DAQEnvelope | None = None):
         self.n_states = n_states
         self.n_mix = n_mix
         self.covariance_type = covariance_type
@@ -394,6 +453,7 @@ class HMMBank:
         self.daq_copies = daq_copies
         self.n_jobs = n_jobs
         self.random_state = random_state
+        self.envelope = envelope
 
     PARAMS = ("n_states", "n_mix", "covariance_type", "n_iter", "tol", "n_restarts", "covariance_floor",
               "frame_s", "window_s", "calibration_folds", "unknown_sigma", "mean_dwell_s", "daq_copies", "n_jobs",
@@ -420,6 +480,8 @@ class HMMBank:
             raise ValueError(f"calibration_folds must be an integer of at least 2, got {self.calibration_folds!r}")
         if self.window_s < 2 * self.frame_s:
             raise ValueError(f"window_s ({self.window_s}) must hold at least two frames of {self.frame_s} s")
+        if self.envelope is not None and not isinstance(self.envelope, DAQEnvelope):
+            raise ValueError(f"envelope must be a DAQEnvelope, got {type(self.envelope).__name__}")
 
     # ------------------------------------------------------------------ training
     def fit(self, runs: Sequence[pd.DataFrame], y: Sequence[str], run_names: Sequence[str] | None = None,
@@ -455,18 +517,25 @@ class HMMBank:
         settings = FrameSettings(self.frame_s)
         window_frames = settings.frames(self.window_s)
         split_seq, class_seq, baseline_seq, daq_seq = np.random.SeedSequence(self.random_state).spawn(4)
+        self.envelope_ = self.envelope if self.envelope is not None else load_envelope()
+        self.floor_var_ = band_floor(self.envelope_.max_white_noise(), self.envelope_.min_rate_hz)
         tables = [check_measurements(df, names[i]) for i, df in enumerate(runs)]
         groups = list(range(len(tables)))
         if self.daq_copies:
             # Recorded copies stay in their source run's group: a run and its copies share a fold.
-            daq = DAQSettings()
             for i, rng_seq in enumerate(daq_seq.spawn(len(runs))):
                 for copy_seq in rng_seq.spawn(self.daq_copies):
-                    tables.append(acquire(tables[i], daq, np.random.default_rng(copy_seq)))
+                    tables.append(check_measurements(self.envelope_.record(tables[i], np.random.default_rng(copy_seq)),
+                                                     names[i]))
                     labels.append(labels[i])
                     names.append(f"{names[i]} (DAQ copy)")
                     groups.append(i)
-        frames = [frame_features(t, settings) for t in tqdm(tables, desc="features", disable=not progress, unit="run")]
+        noises = np.array([noise_rms(t) for t in tables])
+        # What the noise estimate reads on chains inside the envelope (the drillstring's own upper
+        # band included): a measurement above it, by NOISE_MARGIN, is outside the envelope.
+        self.noise_limit_ = NOISE_MARGIN * np.maximum(self.envelope_.max_white_noise(), np.nanmax(noises, axis=0))
+        frames = [frame_features(t, settings, self.floor_var_, noise)
+                  for t, noise in tqdm(list(zip(tables, noises)), desc="features", disable=not progress, unit="run")]
         shortest = int(np.argmin([len(f) for f in frames]))
         if len(frames[shortest]) < window_frames:
             raise RunsTooShort(names[shortest], len(frames[shortest]) * self.frame_s, self.window_s)
@@ -488,17 +557,26 @@ class HMMBank:
                 jobs.append(((p, classes[c]), np.vstack(members), [len(m) for m in members], seeds))
         fitted = self._run_fits(jobs, progress)
 
-        # Out-of-fold scores: every run is scored by models that never saw it.
+        # Out-of-fold scores: every run is scored by models that never saw it, with every channel
+        # and with each channel marginalised out (a measurement may lack one).
         hop = max(1, window_frames // 4)
-        oof_ll, oof_y = [], []
+        oof = {absent: [] for absent in CHANNEL_SUBSETS}
+        oof_y = []
         for k in range(n_folds):
             mean, scale = scalers[k]
-            models = [build_gmmhmm(fitted[(k, c)].arrays, self.covariance_type) for c in classes]
-            for i in np.flatnonzero(folds == k):
-                scaled = (frames[i] - mean) / scale
-                oof_ll.append(_average_log_likelihood(models, scaled, window_starts(len(scaled), window_frames, hop), window_frames))
-                oof_y.append(np.full(len(oof_ll[-1]), y_idx[i]))
-        oof_ll, oof_y = np.vstack(oof_ll), np.concatenate(oof_y)
+            for absent in CHANNEL_SUBSETS:
+                keep = _kept_features(absent)
+                models = [build_gmmhmm(marginal_arrays(fitted[(k, c)].arrays, self.covariance_type, keep),
+                                       self.covariance_type) for c in classes]
+                for i in np.flatnonzero(folds == k):
+                    scaled = ((frames[i] - mean) / scale)[:, keep]
+                    oof[absent].append(_average_log_likelihood(models, scaled, window_starts(len(scaled), window_frames, hop),
+                                                               window_frames))
+                    if not absent:
+                        oof_y.append(np.full(len(oof[absent][-1]), y_idx[i]))
+        oof_y = np.concatenate(oof_y)
+        oof = {absent: np.vstack(v) for absent, v in oof.items()}
+        oof_ll = oof[()]
 
         last = len(parts) - 1
         self.scaler_mean_, self.scaler_scale_ = scalers[last]
@@ -511,8 +589,12 @@ class HMMBank:
                 log.warning("class %s: EM stopped at n_iter=%d before the gain fell below tol=%g", c, self.n_iter, self.tol)
         # Kept for diagnostics (not saved with the model).
         self.oof_avg_ll_, self.oof_y_ = oof_ll, oof_y
-        self.temperature_, self.posterior_floor_ = calibration.fit_calibration(oof_ll, oof_y)
-        self.ll_threshold_ = calibration.likelihood_thresholds(oof_ll, oof_y, self.unknown_sigma)
+        self.calibration_ = {}
+        for absent, ll in oof.items():
+            temperature, floor = calibration.fit_calibration(ll, oof_y)
+            self.calibration_[absent] = SubsetCalibration(
+                temperature, floor, calibration.likelihood_thresholds(ll, oof_y, self.unknown_sigma))
+        self._marginal_models = {}
         self.heldout_accuracy_ = float(np.mean(oof_ll.argmax(axis=1) == oof_y))
         self.heldout_windows_ = int(len(oof_y))
 
@@ -523,6 +605,7 @@ class HMMBank:
             summaries.extend(window_summary(windows.window(w)) for w in range(len(windows.starts)))
             summary_y.extend([y_idx[i]] * len(windows.starts))
         self.sensor_limits_ = SensorLimits.fit(np.concatenate(stats))
+        self.heldout_accuracy_by_subset_ = {absent: float(np.mean(ll.argmax(axis=1) == oof_y)) for absent, ll in oof.items()}
         self.baseline_coef_, self.baseline_intercept_ = fit_baseline(
             np.array(summaries), np.array(summary_y), len(classes), int(baseline_seq.generate_state(1)[0])
         )
@@ -552,20 +635,40 @@ class HMMBank:
             raise ValueError(f"{len(runs)} calibration runs but {len(y)} labels")
         names = list(run_names) if run_names is not None else [f"calibration run {i}" for i in range(len(runs))]
         window_frames, _ = self._window_frames(None, None)
-        avg_ll, y_idx = [], []
+        avg_ll = {absent: [] for absent in CHANNEL_SUBSETS}
+        y_idx = []
         for i, df in enumerate(runs):
             label = check_label(str(y[i]), names[i])
             if label not in self.classes_:
                 raise ValueError(f"{names[i]}: class {label} is not one the bank was trained on")
-            scored = self._classify_table(check_measurements(df, names[i]), window_frames, window_frames, names[i])
-            avg_ll.append(scored.avg_ll)
+            table = check_measurements(df, names[i])
+            for absent in CHANNEL_SUBSETS:
+                # Each channel subset's posteriors are refitted on the runs with those channels gone.
+                reduced = table.assign(**{c: np.nan for c in absent})
+                scored = self._classify_table(reduced, window_frames, window_frames, names[i])
+                avg_ll[absent].append(scored.avg_ll)
             y_idx.extend([self.classes_.index(label)] * len(scored.avg_ll))
         if not y_idx:
             raise ValueError("no calibration window")
-        self.temperature_, self.posterior_floor_ = calibration.fit_calibration(np.vstack(avg_ll), np.array(y_idx))
+        for absent, ll in avg_ll.items():
+            temperature, floor = calibration.fit_calibration(np.vstack(ll), np.array(y_idx))
+            self.calibration_[absent] = SubsetCalibration(temperature, floor, self.calibration_[absent].ll_threshold)
         log.info("calibrated on %d windows: temperature %.4g nats/frame, posterior floor %.3g", len(y_idx),
                  self.temperature_, self.posterior_floor_)
         return len(y_idx)
+
+    # The full-channel calibration, as the bank's headline figures.
+    @property
+    def temperature_(self) -> float:
+        return self.calibration_[()].temperature
+
+    @property
+    def posterior_floor_(self) -> float:
+        return self.calibration_[()].posterior_floor
+
+    @property
+    def ll_threshold_(self) -> np.ndarray:
+        return self.calibration_[()].ll_threshold
 
     def _folds(self, y_idx: np.ndarray, groups: np.ndarray, classes: tuple[str, ...], rng: np.random.Generator) -> np.ndarray:
         """Fold index of every table, by group (source run), stratified by class."""
@@ -682,8 +785,9 @@ class HMMBank:
                         source: str) -> Classification:
         """Classify a checked table; ``window_frames=None`` takes every whole frame as one window."""
         settings = FrameSettings(self.frame_s)
+        noise = noise_rms(table)
         try:
-            frames = frame_features(table, settings)
+            frames = frame_features(table, settings, self.floor_var_, noise)
         except ValueError as exc:
             raise InputError(f"{source}: {exc}") from exc
         if window_frames is None:
@@ -692,27 +796,110 @@ class HMMBank:
         if windows is None or len(windows.starts) == 0:
             duration = float(table["time"].iloc[-1] - table["time"].iloc[0])
             raise TooShort(f"{source}: {duration:.4g} s of data is shorter than one {window_frames * self.frame_s:.4g} s window")
-        return self._classify_windows(table, windows)
+        return self._classify_windows(table, windows, noise)
 
-    def _classify_windows(self, table: pd.DataFrame, windows: _Windows) -> Classification:
-        avg_ll = _average_log_likelihood(self.models_, windows.frames, windows.starts, windows.window_frames)
-        log_post = calibration.log_posteriors(avg_ll, self.temperature_, self.posterior_floor_)
-        reasons = self.sensor_limits_.faults(window_statistics(table, windows.sample_slices()))
-        faulty = np.array([bool(r) for r in reasons])
+    def acquisition(self, table: pd.DataFrame, noise: np.ndarray | None = None) -> tuple[list[dict], list[str]]:
+        """What a checked table's acquisition chain did, estimated from the table, against the envelope.
+
+        Returns
+        -------
+        report : list of dict
+            One per channel present: ``channel``, ``unit``, ``noise_rms`` (white noise at the
+            table's rate), ``offset`` (accelerations: their mean, zero physically),
+            ``clipped_share`` (samples on the channel's extreme values when those repeat) and,
+            outside the envelope, ``outside``: what and by how much.
+        outside : list of str
+            One line per channel (and for the sample rate) outside the envelope; empty inside it.
+        """
+        noise = noise_rms(table) if noise is None else noise
+        fs = sample_rate(table)
+        envelope_noise = self.envelope_.max_white_noise()
+        report, outside = [], []
+        if not self.envelope_.min_rate_hz * (1 - RATE_TOLERANCE) <= fs <= self.envelope_.max_rate_hz * (1 + RATE_TOLERANCE):
+            outside.append(f"sample rate {fs:.6g} Hz outside the envelope's {self.envelope_.min_rate_hz:g}-"
+                           f"{self.envelope_.max_rate_hz:g} Hz")
+        for j, channel in enumerate(CHANNELS):
+            x = table[channel].to_numpy(dtype=float)
+            if np.isnan(x).all():
+                continue
+            extremes = np.count_nonzero(x == x.max()) + np.count_nonzero(x == x.min())
+            entry = {"channel": channel, "unit": UNITS[channel], "noise_rms": float(noise[j]),
+                     "offset": float(x.mean()) if UNITS[channel] == "m/s2" else None,
+                     "clipped_share": float(extremes / len(x)) if extremes > 2 and x.max() > x.min() else 0.0}
+            if np.isfinite(noise[j]) and noise[j] > self.noise_limit_[j]:
+                entry["outside"] = (f"{channel}: noise {noise[j]:.3g} {UNITS[channel]} rms, {noise[j] / envelope_noise[j]:.3g} x "
+                                    f"the envelope's {envelope_noise[j]:.3g} {UNITS[channel]}")
+                outside.append(entry["outside"])
+            report.append(entry)
+        return report, outside
+
+    def _models_for(self, absent: tuple[str, ...]) -> list[GMMHMM]:
+        """Class models with the features of the ``absent`` channels marginalised out (cached)."""
+        if not absent:
+            return self.models_
+        cache = self.__dict__.setdefault("_marginal_models", {})
+        if absent not in cache:
+            keep = _kept_features(absent)
+            cache[absent] = [build_gmmhmm(marginal_arrays({n: getattr(m, n + "_") for n in HMM_ARRAYS},
+                                                          self.covariance_type, keep), self.covariance_type)
+                             for m in self.models_]
+        return cache[absent]
+
+    def _classify_windows(self, table: pd.DataFrame, windows: _Windows, noise: np.ndarray) -> Classification:
+        n_windows, n_classes = len(windows.starts), len(self.classes_)
+        stats = window_statistics(table, windows.sample_slices())
+        reasons = self.sensor_limits_.faults(stats, flat=False)
+        rejected = np.array([bool(r) for r in reasons], dtype=bool)
+        missing = [c for c in CHANNELS if np.isnan(table[c].to_numpy()).all()]
+        dead = self.sensor_limits_.flat(stats)
+        acquisition, outside = self.acquisition(table, noise)
+        avg_ll = np.zeros((n_windows, n_classes))
+        log_post = np.full((n_windows, n_classes), -np.log(n_classes))
+        thresholds = np.full((n_windows, n_classes), -np.inf)
+        used, groups = [], {}
+        for i in range(n_windows):
+            absent = tuple(c for j, c in enumerate(CHANNELS) if c in missing or dead[i, j])
+            used.append(tuple(c for c in CHANNELS if c not in absent))
+            if absent not in self.calibration_:
+                rejected[i] = True
+                reasons[i] = "; ".join(filter(None, [reasons[i], f"{', '.join(absent)} missing or dead: at most one "
+                                                                 "channel is marginalised"]))
+                continue
+            groups.setdefault(absent, []).append(i)
+        for absent, members in groups.items():
+            keep = _kept_features(absent)
+            members = np.array(members)
+            ll = _average_log_likelihood(self._models_for(absent), windows.frames[:, keep], windows.starts[members],
+                                         windows.window_frames)
+            cal = self.calibration_[absent]
+            avg_ll[members] = ll
+            log_post[members] = calibration.log_posteriors(ll, cal.temperature, cal.posterior_floor)
+            thresholds[members] = cal.ll_threshold
+            if absent:
+                note = (f"{', '.join(absent)} {'missing' if set(absent) <= set(missing) else 'flat-lined'}: classified on "
+                        f"{', '.join(c for c in CHANNELS if c not in absent)}")
+                for i in members:
+                    reasons[i] = "; ".join(filter(None, [reasons[i], note]))
+        if outside:
+            rejected[:] = True
+            for i in range(n_windows):
+                reasons[i] = "; ".join(filter(None, [reasons[i], "outside the DAQ envelope: " + "; ".join(outside)]))
         best_idx = avg_ll.argmax(axis=1)
-        unlikely = ~faulty & (avg_ll[np.arange(len(best_idx)), best_idx] < self.ll_threshold_[best_idx])
+        rows = np.arange(n_windows)
+        unlikely = ~rejected & (avg_ll[rows, best_idx] < thresholds[rows, best_idx])
         labels, best = [], []
         for i, b in enumerate(best_idx):
             best.append(self.classes_[b])
             if unlikely[i]:
-                reasons[i] = (f"likelihood {avg_ll[i, b]:.3g} under best class {self.classes_[b]} is below "
-                              f"its threshold {self.ll_threshold_[b]:.3g} nats/frame")
-            labels.append(UNKNOWN if reasons[i] else self.classes_[b])
+                reasons[i] = "; ".join(filter(None, [reasons[i], (
+                    f"likelihood {avg_ll[i, b]:.3g} under best class {self.classes_[b]} is below "
+                    f"its threshold {thresholds[i, b]:.3g} nats/frame")]))
+            labels.append(UNKNOWN if rejected[i] or unlikely[i] else self.classes_[b])
         start_s = windows.start_s()
         window_s = windows.window_frames * windows.samples_per_frame / windows.fs
-        timeline = condition_timeline(log_post, faulty, unlikely, self.classes_, start_s, window_s, self.mean_dwell_s)
+        timeline = condition_timeline(log_post, rejected, unlikely, self.classes_, start_s, window_s, self.mean_dwell_s)
         return Classification(self.classes_, start_s, start_s + window_s, labels, best, avg_ll,
-                              np.exp(log_post), reasons, timeline)
+                              np.exp(log_post), reasons, timeline, used, acquisition, sample_rate(table))
 
     def _whole(self, X: Sequence[pd.DataFrame]) -> list[Classification]:
         # Each table is one window, whatever its length.

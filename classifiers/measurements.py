@@ -32,6 +32,11 @@ RESAMPLE_RTOL = 0.10
 
 #: Channel names in feature order (after ``time``), taken from the one signal table.
 CHANNELS: tuple[str, ...] = tuple(s.name for s in MEASUREMENTS)
+#: Unit of every channel.
+UNITS: dict[str, str] = {s.name: s.unit for s in MEASUREMENTS}
+#: Channels a measurement may lack: the paper's rig had no lateral accelerometer.  A missing one
+#: comes back as a column of NaN, which the classifier marginalises.
+OPTIONAL_CHANNELS: tuple[str, ...] = ("lateral_acceleration",)
 
 #: Manifest columns the classifier needs; any other column is tolerated and ignored.
 MANIFEST_COLUMNS = ("run_id", "scenario", "seed", "status", "label", "label_ok", "file")
@@ -81,7 +86,8 @@ def check_measurements(df: pd.DataFrame, source: str = "input") -> pd.DataFrame:
     -------
     pandas.DataFrame, shape (n_samples', 5)
         Float64 columns in :data:`MEASUREMENT_COLUMNS` order, time strictly increasing with a
-        uniform step (resampled if the input was slightly jittered, see the module docstring).
+        uniform step (resampled if the input was slightly jittered, see the module docstring); a
+        channel of :data:`OPTIONAL_CHANNELS` the input lacks is all NaN.
 
     Raises
     ------
@@ -90,7 +96,9 @@ def check_measurements(df: pd.DataFrame, source: str = "input") -> pd.DataFrame:
         increasing; sampling irregular beyond ``RESAMPLE_RTOL``; fewer than two samples.
     """
     columns = [str(c) for c in df.columns]
-    missing = [c for c in MEASUREMENT_COLUMNS if c not in columns]
+    # An optional channel is absent when the table lacks it or holds it as all NaN (a checked table).
+    absent = [c for c in OPTIONAL_CHANNELS if c not in columns or df[c].isna().all()]
+    missing = [c for c in MEASUREMENT_COLUMNS if c not in columns and c not in absent]
     extra = [c for c in columns if c not in MEASUREMENT_COLUMNS]
     if missing:
         hint = f" (found unexpected column {extra[0]!r})" if extra else ""
@@ -101,6 +109,9 @@ def check_measurements(df: pd.DataFrame, source: str = "input") -> pd.DataFrame:
         raise InputError(f"{source}: {len(df)} sample(s); a measurement needs at least two")
     values = {}
     for name in MEASUREMENT_COLUMNS:
+        if name in absent:
+            values[name] = np.full(len(df), np.nan)
+            continue
         col = pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=float)
         bad = ~np.isfinite(col)
         if bad.any():

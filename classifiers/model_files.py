@@ -4,7 +4,9 @@ A model is a directory with two files:
 
 ``model.json``
     Schema version, library versions, the bank's parameters, class list, feature names and
-    channels, HMM sizes, scaler, temperature, likelihood thresholds, sensor limits, free-form
+    channels, HMM sizes, scaler, the DAQ envelope the bank was trained across (with its noise
+    floors and the noise limits of ``classify``), the posterior temperature and floor and the
+    likelihood thresholds of every channel subset, sensor limits, free-form
     metadata (the training runs), the SHA-256 of ``arrays.npz`` and the SHA-256 of its own content.
 ``arrays.npz``
     Every array: per class ``CLASS.startprob``, ``.transmat``, ``.weights``, ``.means``,
@@ -33,7 +35,8 @@ from fmus.errors import InputError
 from fmus.files import file_sha256
 
 from classifiers.features import FEATURE_NAMES
-from classifiers.hmm_bank import HMM_ARRAYS, HMMBank, build_gmmhmm
+from classifiers.envelope import DAQEnvelope
+from classifiers.hmm_bank import CHANNEL_SUBSETS, HMM_ARRAYS, HMMBank, SubsetCalibration, build_gmmhmm
 from classifiers.labels import CLASSES
 from classifiers.measurements import CHANNELS
 from classifiers.sanity import SensorLimits
@@ -43,7 +46,9 @@ log = logging.getLogger(__name__)
 #: 2: sanity spike/clip statistics redefined and lateral_acceleration.mean dropped (version-1 limits do not apply).
 #: 3: rail-code share of the clipping check (``max_rail`` in the sensor limits), posterior floor,
 #: spike statistic on a sample's isolation (version-2 spike limits do not apply).
-SCHEMA_VERSION = 3
+#: 4: band-limited features above the envelope's noise floor; the DAQ envelope, its noise limits
+#: and one calibration per channel subset (a channel marginalised out).
+SCHEMA_VERSION = 4
 KIND = "drilltwin.classifiers.HMMBank"
 JSON_NAME = "model.json"
 ARRAYS_NAME = "arrays.npz"
@@ -102,9 +107,11 @@ def save_bank(bank: HMMBank, path: Path, metadata: dict | None = None) -> None:
         "hmm_sizes": {"n_states": bank.n_states, "n_mix": bank.n_mix,
                       "covariance_type": bank.covariance_type, "n_features": len(bank.feature_names_)},
         "scaler": {"mean": bank.scaler_mean_.tolist(), "scale": bank.scaler_scale_.tolist()},
-        "temperature": bank.temperature_,
-        "posterior_floor": bank.posterior_floor_,
-        "ll_threshold": bank.ll_threshold_.tolist(),
+        "daq_envelope": bank.envelope_.to_dict(),
+        "noise_floor_variance": bank.floor_var_.tolist(),
+        "noise_limit": bank.noise_limit_.tolist(),
+        "calibration": [{"absent": list(absent), "temperature": c.temperature, "posterior_floor": c.posterior_floor,
+                         "ll_threshold": c.ll_threshold.tolist()} for absent, c in bank.calibration_.items()],
         "sensor_limits": {"min_std": list(limits.min_std), "max_spike": list(limits.max_spike),
                           "max_clip": list(limits.max_clip), "max_rail": list(limits.max_rail)},
         "heldout": {"accuracy": bank.heldout_accuracy_, "windows": bank.heldout_windows_},
@@ -169,7 +176,7 @@ def load_bank(path: Path) -> HMMBank:
     except (ValueError, OSError, zipfile.BadZipFile) as exc:
         raise InputError(f"{arrays_path}: cannot be read as a numpy archive ({exc})") from exc
     try:
-        bank = HMMBank(**document["params"])
+        bank = HMMBank(**document["params"], envelope=DAQEnvelope.from_dict(document["daq_envelope"], str(json_path)))
         bank._check_params()
         sizes = document["hmm_sizes"]
         n_features = len(FEATURE_NAMES)
@@ -192,9 +199,15 @@ def load_bank(path: Path) -> HMMBank:
         bank.fit_frames_ = {label: int(document["fit_frames"][label]) for label in classes}
         bank.scaler_mean_ = np.array(document["scaler"]["mean"], dtype=float)
         bank.scaler_scale_ = np.array(document["scaler"]["scale"], dtype=float)
-        bank.temperature_ = float(document["temperature"])
-        bank.posterior_floor_ = float(document["posterior_floor"])
-        bank.ll_threshold_ = np.array(document["ll_threshold"], dtype=float)
+        bank.envelope_ = bank.envelope
+        bank.floor_var_ = np.array(document["noise_floor_variance"], dtype=float)
+        bank.noise_limit_ = np.array(document["noise_limit"], dtype=float)
+        bank.calibration_ = {
+            tuple(c["absent"]): SubsetCalibration(float(c["temperature"]), float(c["posterior_floor"]),
+                                                  np.array(c["ll_threshold"], dtype=float))
+            for c in document["calibration"]}
+        _require(set(bank.calibration_) == set(CHANNEL_SUBSETS), f"{json_path}: calibration of channel subsets "
+                 f"{sorted(bank.calibration_)}, expected {list(CHANNEL_SUBSETS)}")
         limits = document["sensor_limits"]
         bank.sensor_limits_ = SensorLimits(tuple(limits["min_std"]), tuple(limits["max_spike"]), tuple(limits["max_clip"]),
                                            tuple(limits["max_rail"]))
@@ -211,7 +224,8 @@ def load_bank(path: Path) -> HMMBank:
         raise InputError(f"{path}: inconsistent model ({exc})") from exc
     n_classes = len(classes)
     _require(bank.scaler_mean_.shape == (n_features,) and bank.scaler_scale_.shape == (n_features,)
-             and bank.ll_threshold_.shape == (n_classes,)
+             and all(c.ll_threshold.shape == (n_classes,) for c in bank.calibration_.values())
+             and bank.floor_var_.shape == (len(CHANNELS),) and bank.noise_limit_.shape == (len(CHANNELS),)
              and bank.baseline_coef_.shape == (n_classes, 2 * n_features)
              and bank.baseline_intercept_.shape == (n_classes,),
              f"{path}: scaler, thresholds or baseline do not match {n_classes} classes and {n_features} features")

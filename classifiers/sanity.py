@@ -188,13 +188,24 @@ class SensorLimits:
             max_rail=tuple(float(v) for v in np.maximum(RAIL_MIN, MARGIN * stats[:, :, 3].max(axis=0))),
         )
 
-    def faults(self, stats: np.ndarray) -> list[str]:
+    def flat(self, stats: np.ndarray) -> np.ndarray:
+        """Flat-lined (stuck or dropped) channels of every window, boolean shape (n_windows, n_channels).
+
+        A channel that does not move at all is flat whatever the limit (a coarse ADC can hold a
+        quiet channel on one code in a valid training window, which turns the limit off).
+        """
+        std = np.asarray(stats, dtype=float)[:, :, 0]
+        return (std < np.asarray(self.min_std)) | (std == 0)
+
+    def faults(self, stats: np.ndarray, flat: bool = True) -> list[str]:
         """One entry per window: ``''`` if the window is sane, else what is wrong.
 
         Parameters
         ----------
         stats : numpy.ndarray, shape (n_windows, n_channels, 4)
             From :func:`window_statistics`.
+        flat : bool
+            Report flat-lined channels too (the bank marginalises them instead).
 
         Returns
         -------
@@ -202,15 +213,16 @@ class SensorLimits:
             For example ``'rotary_speed flat-lined; motor_current spikes'``.
         """
         reasons = []
-        for window in np.asarray(stats, dtype=float):
+        flat_lined = self.flat(stats)
+        for w, window in enumerate(np.asarray(stats, dtype=float)):
             found = []
             for j, channel in enumerate(CHANNELS):
                 std, spike, clip, rail = window[j]
-                if std < self.min_std[j]:
+                if flat and flat_lined[w, j]:
                     found.append(f"{channel} flat-lined")
-                if spike > self.max_spike[j]:
+                elif spike > self.max_spike[j]:
                     found.append(f"{channel} spikes")
-                if clip > self.max_clip[j] or rail > self.max_rail[j]:
+                if not flat_lined[w, j] and (clip > self.max_clip[j] or rail > self.max_rail[j]):
                     found.append(f"{channel} clipped")
             reasons.append("; ".join(found))
         return reasons

@@ -129,7 +129,7 @@ def test_tampered_arrays_detected(capsys, model_dir, tmp_path):
 def test_edited_sidecar_detected(model_dir, tmp_path):
     target = _copy(model_dir, tmp_path)
     document = json.loads((target / "model.json").read_text())
-    document["ll_threshold"][0] -= 100.0
+    document["calibration"][0]["ll_threshold"][0] -= 100.0
     (target / "model.json").write_text(json.dumps(document))
     with pytest.raises(InputError, match="modified after training"):
         HMMBank.load(target)
