@@ -22,6 +22,17 @@ Training, in order:
    the bank itself (its thresholds are slightly conservative: it saw more data than the fold models).
 5. Sensor-sanity limits from every training window (:mod:`classifiers.sanity`) and the
    logistic-regression baseline on the same windows (:mod:`classifiers.baseline`).
+
+Before step 1, every run gets ``daq_copies`` copies recorded through acquisition chains drawn
+across the declared DAQ envelope (:mod:`classifiers.envelope`), each in its source run's fold; the
+features (:mod:`classifiers.features`) put their noise floors at the envelope's upper end.
+
+A measurement may lack a channel, or hold one stuck or dropped: such a window is classified on the
+other channels by marginalisation (each state's Gaussian emissions lose the channel's dimensions,
+:func:`marginal_arrays`), with the temperature, floor and thresholds cross-fitted for that channel
+subset in step 4, so its posteriors carry the confidence of a model without the channel.  A
+measurement whose estimated noise or sample rate lies outside the envelope is ``UNKNOWN``, the
+channel and the figure named.
 """
 
 from __future__ import annotations
@@ -251,6 +262,28 @@ def _fit_class(X: np.ndarray, lengths: list[int], sizes: dict, seeds: list[int])
     model = best[1]
     arrays = {name: np.asarray(getattr(model, name + "_"), dtype=float) for name in HMM_ARRAYS}
     return _ClassFit(arrays, np.asarray(model.monitor_.history, dtype=float), bool(model.monitor_.converged), failed)
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    noise: np.ndarray  # white-noise rms per channel
+    frames: np.ndarray  # frame features, shape (n_frames, n_features)
+    sanity: np.ndarray  # sanity statistics of every window, shape (n_windows, n_channels, 4)
+
+
+def _prepare_run(table: pd.DataFrame, name: str, copy_rngs: list, envelope: DAQEnvelope, floor_var: np.ndarray,
+                 frame_s: float, window_frames: int, hop_frames: int) -> list[_Prepared]:
+    """A training run and its copies recorded through chains drawn across ``envelope``, prepared."""
+    settings = FrameSettings(frame_s)
+    out = []
+    for rng in [None] + list(copy_rngs):
+        recorded = table if rng is None else check_measurements(envelope.record(table, rng), name)
+        noise = noise_rms(recorded)
+        frames = frame_features(recorded, settings, floor_var, noise)
+        n = settings.samples_per_frame(sample_rate(recorded))
+        slices = [slice(s * n, (s + window_frames) * n) for s in window_starts(len(frames), window_frames, hop_frames)]
+        out.append(_Prepared(noise, frames, window_statistics(recorded, slices)))
+    return out
 
 
 def build_gmmhmm(arrays: dict[str, np.ndarray], covariance_type: str) -> GMMHMM:
@@ -520,22 +553,27 @@ class HMMBank:
         self.envelope_ = self.envelope if self.envelope is not None else load_envelope()
         self.floor_var_ = band_floor(self.envelope_.max_white_noise(), self.envelope_.min_rate_hz)
         tables = [check_measurements(df, names[i]) for i, df in enumerate(runs)]
-        groups = list(range(len(tables)))
-        if self.daq_copies:
-            # Recorded copies stay in their source run's group: a run and its copies share a fold.
-            for i, rng_seq in enumerate(daq_seq.spawn(len(runs))):
-                for copy_seq in rng_seq.spawn(self.daq_copies):
-                    tables.append(check_measurements(self.envelope_.record(tables[i], np.random.default_rng(copy_seq)),
-                                                     names[i]))
-                    labels.append(labels[i])
-                    names.append(f"{names[i]} (DAQ copy)")
-                    groups.append(i)
-        noises = np.array([noise_rms(t) for t in tables])
-        # What the noise estimate reads on chains inside the envelope (the drillstring's own upper
-        # band included): a measurement above it, by NOISE_MARGIN, is outside the envelope.
-        self.noise_limit_ = NOISE_MARGIN * np.maximum(self.envelope_.max_white_noise(), np.nanmax(noises, axis=0))
-        frames = [frame_features(t, settings, self.floor_var_, noise)
-                  for t, noise in tqdm(list(zip(tables, noises)), desc="features", disable=not progress, unit="run")]
+        hop = max(1, window_frames // 4)
+        # Each run and its recorded copies (which stay in its group: a run and its copies share a
+        # fold), prepared in parallel: noise estimates, frame features and sanity statistics.
+        prepared = self._map(_prepare_run, [
+            (table, names[i], [np.random.default_rng(seq) for seq in copy_seq.spawn(self.daq_copies)], self.envelope_,
+             self.floor_var_, self.frame_s, window_frames, hop)
+            for i, (table, copy_seq) in enumerate(zip(tables, daq_seq.spawn(len(runs))))], progress, "features")
+        del tables
+        groups = [i for i, copies in enumerate(prepared) for _ in copies]
+        labels = [labels[i] for i in groups]
+        names = [names[i] if k == 0 else f"{names[i]} (DAQ copy {k})" for i, copies in enumerate(prepared)
+                 for k in range(len(copies))]
+        noises = np.array([p.noise for copies in prepared for p in copies])
+        table_class = np.array([classes.index(label) for label in labels])
+        frames = [p.frames for copies in prepared for p in copies]
+        window_stats = [p.sanity for copies in prepared for p in copies]
+        # What the noise estimate reads on chains inside the envelope, per class: the drillstring's
+        # own upper band is in it (backward whirl rings the lateral channel up there).  A
+        # measurement above its best class's, by NOISE_MARGIN, is outside the envelope.
+        self.noise_limit_ = NOISE_MARGIN * np.maximum(
+            self.envelope_.max_white_noise(), np.array([np.nanmax(noises[table_class == c], axis=0) for c in range(len(classes))]))
         shortest = int(np.argmin([len(f) for f in frames]))
         if len(frames[shortest]) < window_frames:
             raise RunsTooShort(names[shortest], len(frames[shortest]) * self.frame_s, self.window_s)
@@ -559,7 +597,6 @@ class HMMBank:
 
         # Out-of-fold scores: every run is scored by models that never saw it, with every channel
         # and with each channel marginalised out (a measurement may lack one).
-        hop = max(1, window_frames // 4)
         oof = {absent: [] for absent in CHANNEL_SUBSETS}
         oof_y = []
         for k in range(n_folds):
@@ -598,13 +635,13 @@ class HMMBank:
         self.heldout_accuracy_ = float(np.mean(oof_ll.argmax(axis=1) == oof_y))
         self.heldout_windows_ = int(len(oof_y))
 
-        stats, summaries, summary_y = [], [], []
-        for i, (table, f) in enumerate(zip(tables, frames)):
-            windows = self._windows_of(table, f, settings, window_frames, hop)
-            stats.append(window_statistics(table, windows.sample_slices()))
-            summaries.extend(window_summary(windows.window(w)) for w in range(len(windows.starts)))
-            summary_y.extend([y_idx[i]] * len(windows.starts))
-        self.sensor_limits_ = SensorLimits.fit(np.concatenate(stats))
+        summaries, summary_y = [], []
+        for i, f in enumerate(frames):
+            scaled = self._scale(f)
+            starts = window_starts(len(f), window_frames, hop)
+            summaries.extend(window_summary(scaled[s : s + window_frames]) for s in starts)
+            summary_y.extend([y_idx[i]] * len(starts))
+        self.sensor_limits_ = SensorLimits.fit(np.concatenate(window_stats))
         self.heldout_accuracy_by_subset_ = {absent: float(np.mean(ll.argmax(axis=1) == oof_y)) for absent, ll in oof.items()}
         self.baseline_coef_, self.baseline_intercept_ = fit_baseline(
             np.array(summaries), np.array(summary_y), len(classes), int(baseline_seq.generate_state(1)[0])
@@ -690,6 +727,25 @@ class HMMBank:
         stacked = np.vstack([f for f, keep in zip(frames, mask) if keep])
         scale = stacked.std(axis=0)
         return stacked.mean(axis=0), np.where(scale > 0, scale, 1.0)
+
+    def _map(self, function, arguments: list, progress: bool, desc: str) -> list:
+        """``[function(*a) for a in arguments]``, in parallel processes unless ``n_jobs == 1``."""
+        bar = tqdm(total=len(arguments), desc=desc, disable=not progress, unit="run")
+        if self.n_jobs == 1:
+            out = []
+            for a in arguments:
+                out.append(function(*a))
+                bar.update()
+        else:
+            context = multiprocessing.get_context("spawn")
+            workers = min(self.n_jobs, len(arguments), os.cpu_count() or 1)
+            with ProcessPoolExecutor(workers, mp_context=context, initializer=_cap_blas_threads) as pool:
+                futures = [pool.submit(function, *a) for a in arguments]
+                for future in futures:
+                    future.add_done_callback(lambda _: bar.update())
+                out = [future.result() for future in futures]
+        bar.close()
+        return out
 
     def _run_fits(self, jobs: list, progress: bool) -> dict:
         """Fit every (part, class) job, in parallel processes unless ``n_jobs == 1``."""
@@ -798,8 +854,12 @@ class HMMBank:
             raise TooShort(f"{source}: {duration:.4g} s of data is shorter than one {window_frames * self.frame_s:.4g} s window")
         return self._classify_windows(table, windows, noise)
 
-    def acquisition(self, table: pd.DataFrame, noise: np.ndarray | None = None) -> tuple[list[dict], list[str]]:
+    def acquisition(self, table: pd.DataFrame, noise: np.ndarray | None = None,
+                    best_class: int | None = None) -> tuple[list[dict], list[str]]:
         """What a checked table's acquisition chain did, estimated from the table, against the envelope.
+
+        The noise estimate is held against what chains inside the envelope give for ``best_class``
+        (index into ``classes_``; default: the most any class gives).
 
         Returns
         -------
@@ -814,6 +874,7 @@ class HMMBank:
         noise = noise_rms(table) if noise is None else noise
         fs = sample_rate(table)
         envelope_noise = self.envelope_.max_white_noise()
+        limit = self.noise_limit_.max(axis=0) if best_class is None else self.noise_limit_[best_class]
         report, outside = [], []
         if not self.envelope_.min_rate_hz * (1 - RATE_TOLERANCE) <= fs <= self.envelope_.max_rate_hz * (1 + RATE_TOLERANCE):
             outside.append(f"sample rate {fs:.6g} Hz outside the envelope's {self.envelope_.min_rate_hz:g}-"
@@ -826,7 +887,7 @@ class HMMBank:
             entry = {"channel": channel, "unit": UNITS[channel], "noise_rms": float(noise[j]),
                      "offset": float(x.mean()) if UNITS[channel] == "m/s2" else None,
                      "clipped_share": float(extremes / len(x)) if extremes > 2 and x.max() > x.min() else 0.0}
-            if np.isfinite(noise[j]) and noise[j] > self.noise_limit_[j]:
+            if np.isfinite(noise[j]) and noise[j] > limit[j]:
                 entry["outside"] = (f"{channel}: noise {noise[j]:.3g} {UNITS[channel]} rms, {noise[j] / envelope_noise[j]:.3g} x "
                                     f"the envelope's {envelope_noise[j]:.3g} {UNITS[channel]}")
                 outside.append(entry["outside"])
@@ -852,7 +913,6 @@ class HMMBank:
         rejected = np.array([bool(r) for r in reasons], dtype=bool)
         missing = [c for c in CHANNELS if np.isnan(table[c].to_numpy()).all()]
         dead = self.sensor_limits_.flat(stats)
-        acquisition, outside = self.acquisition(table, noise)
         avg_ll = np.zeros((n_windows, n_classes))
         log_post = np.full((n_windows, n_classes), -np.log(n_classes))
         thresholds = np.full((n_windows, n_classes), -np.inf)
@@ -880,11 +940,14 @@ class HMMBank:
                         f"{', '.join(c for c in CHANNELS if c not in absent)}")
                 for i in members:
                     reasons[i] = "; ".join(filter(None, [reasons[i], note]))
-        if outside:
-            rejected[:] = True
-            for i in range(n_windows):
-                reasons[i] = "; ".join(filter(None, [reasons[i], "outside the DAQ envelope: " + "; ".join(outside)]))
         best_idx = avg_ll.argmax(axis=1)
+        checked = {int(b): self.acquisition(table, noise, int(b)) for b in np.unique(best_idx)}
+        acquisition = checked[int(np.bincount(best_idx).argmax())][0]
+        for i, b in enumerate(best_idx):
+            outside = checked[int(b)][1]
+            if outside:
+                rejected[i] = True
+                reasons[i] = "; ".join(filter(None, [reasons[i], "outside the DAQ envelope: " + "; ".join(outside)]))
         rows = np.arange(n_windows)
         unlikely = ~rejected & (avg_ll[rows, best_idx] < thresholds[rows, best_idx])
         labels, best = [], []

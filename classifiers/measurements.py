@@ -1,7 +1,8 @@
 """Reading and checking surface-measurement tables and training-set manifests.
 
 A measurement table has exactly the columns :data:`fmus.signals.MEASUREMENT_COLUMNS`, SI units, and
-a uniform time step.  Every check here raises :class:`fmus.errors.InputError` with a one-line
+a uniform time step; it may lack the channels of :data:`OPTIONAL_CHANNELS` (the lateral
+accelerometer), which come back as NaN columns for the classifier to marginalise.  Every check here raises :class:`fmus.errors.InputError` with a one-line
 message naming the file, the column and the row, so the CLI can print it and exit with code 2.
 
 Sampling tolerance: let ``h`` be the median time step.  Steps within ``UNIFORM_RTOL * h`` of ``h``

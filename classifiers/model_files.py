@@ -225,7 +225,7 @@ def load_bank(path: Path) -> HMMBank:
     n_classes = len(classes)
     _require(bank.scaler_mean_.shape == (n_features,) and bank.scaler_scale_.shape == (n_features,)
              and all(c.ll_threshold.shape == (n_classes,) for c in bank.calibration_.values())
-             and bank.floor_var_.shape == (len(CHANNELS),) and bank.noise_limit_.shape == (len(CHANNELS),)
+             and bank.floor_var_.shape == (len(CHANNELS),) and bank.noise_limit_.shape == (n_classes, len(CHANNELS))
              and bank.baseline_coef_.shape == (n_classes, 2 * n_features)
              and bank.baseline_intercept_.shape == (n_classes,),
              f"{path}: scaler, thresholds or baseline do not match {n_classes} classes and {n_features} features")

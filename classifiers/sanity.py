@@ -40,7 +40,8 @@ Limits are learned from valid training windows: a channel is flat below ``FLAT_F
 smallest training std (the check is off for a channel that is constant in some training window),
 spiky or clipped above ``MARGIN`` times the largest training value, and never below the absolute
 floors ``SPIKE_MIN``, ``CLIP_MIN`` and ``RAIL_MIN``.  Train with DAQ copies (``HMMBank(daq_copies=...)``) so the
-limits see what quantisation and sensor noise do to valid windows.
+limits see what quantisation and sensor noise do to valid windows.  A flat-lined channel is
+reported apart (:meth:`SensorLimits.flat`): the bank classifies such a window on the other channels.
 """
 
 from __future__ import annotations
