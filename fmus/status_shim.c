@@ -9,11 +9,13 @@
  *
  * What: every call is forwarded unchanged; a fmi2Fatal return becomes fmi2Error, and a log record
  * pythonfmu emits at fmi2Fatal reaches the importer at fmi2Error (fmi2Instantiate puts a logger of
- * ours between the two). pythonfmu (0.7.0) passes on no message at all, not even the error that
- * made fmi2Instantiate fail, unless debug logging is on: this layer turns pythonfmu's logging on
- * and passes its warnings and errors always, its other messages when the importer asked for
- * debug logging (the categories it names are not filtered). Nothing else changes: the values,
- * the other statuses, the messages.
+ * ours between the two). pythonfmu (0.7.0) passes on no message at all unless debug logging is
+ * on, not even the error that made fmi2Instantiate fail (a package the FMU needs is missing):
+ * this layer turns pythonfmu's logging on while fmi2Instantiate runs, passing its warnings and
+ * errors (and its other messages if the importer asked for debug logging), then sets it as the
+ * importer asked. (Not for longer: fmpy's Python hosts often leave their process-wide logger
+ * proxy pointing at a callback that is gone, and a message sent there crashes the process.)
+ * Nothing else changes: the values, the other statuses, the messages.
  * The library is loaded once per process with RTLD_LOCAL and never unloaded (a pythonfmu library
  * unloaded under live Python objects crashes the process at a later garbage collection).
  *
@@ -95,6 +97,24 @@ static void start_python(void)
     save_thread(); /* release the GIL: pythonfmu takes it for every call */
 }
 
+/* The Python C API this layer uses, from the process's libpython (NULL without one). */
+static struct {
+    int (*gil_check)(void);   /* PyGILState_Check */
+    void *(*occurred)(void);  /* PyErr_Occurred */
+    void (*fetch)(void **, void **, void **);
+    void (*restore)(void *, void *, void *);
+} py;
+
+static void resolve_python(void)
+{
+    py.gil_check = (int (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Check");
+    py.occurred = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyErr_Occurred");
+    py.fetch = (void (*)(void **, void **, void **))dlsym(RTLD_DEFAULT, "PyErr_Fetch");
+    py.restore = (void (*)(void *, void *, void *))dlsym(RTLD_DEFAULT, "PyErr_Restore");
+    if (!py.occurred || !py.fetch || !py.restore)
+        py.gil_check = NULL;
+}
+
 static void (*release_state)(void); /* pythonfmu's finalizePythonInterpreter */
 
 static void release_pythonfmu_state(void)
@@ -116,6 +136,7 @@ static void load(void)
     int folder = slash ? (int)(slash - self.dli_fname + 1) : 0;
     snprintf(path, sizeof path, "%.*s%s", folder, self.dli_fname, PYTHONFMU_LIBRARY);
     start_python();
+    resolve_python();
     void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!handle) {
         int n = snprintf(load_error, sizeof load_error, "drilltwin status shim: cannot load %s: %s", path, dlerror());
@@ -200,7 +221,16 @@ static void log_fatal_as_error(fmi2ComponentEnvironment env, fmi2String instance
         if (!category || !*category || !strcmp(category, "logStatusFatal"))
             category = "logStatusError";
     }
+    /* pythonfmu logs while a Python exception is pending (handle_py_exception delivers the queued
+     * messages before it fetches the exception), and an importer's logger may be Python code
+     * (fmpy's), which must not run with one pending: set it aside for the call. */
+    void *type = NULL, *value = NULL, *traceback = NULL;
+    int pending = py.gil_check && py.gil_check() && py.occurred();
+    if (pending)
+        py.fetch(&type, &value, &traceback);
     in->importer.logger(in->importer.componentEnvironment, instance_name, status, category, message);
+    if (pending)
+        py.restore(type, value, traceback);
 }
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -229,13 +259,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     in->logging_on = loggingOn;
     attaching = in;
     in->inner = lib.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &in->forwarded,
-                                    visible, fmi2True);
+                                    visible, fmi2True); /* see the head of this file */
     attaching = NULL;
     if (!in->inner) {
         free(in);
         return NULL;
     }
     deliver_log(in);
+    if (!loggingOn)
+        lib.fmi2SetDebugLogging(in->inner, fmi2False, 0, NULL);
     return in;
 }
 
@@ -256,11 +288,9 @@ void fmi2FreeInstance(fmi2Component c)
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[])
 {
-    (void)n;
-    (void)categories;
     Instance *in = c;
     in->logging_on = loggingOn;
-    return not_fatal(lib.fmi2SetDebugLogging(in->inner, fmi2True, 0, NULL));
+    return not_fatal(lib.fmi2SetDebugLogging(in->inner, loggingOn, n, categories));
 }
 FORWARD(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime),

@@ -73,6 +73,34 @@ def _in_process(fmu, start, read):
     return {n: float(r[n][-1]) for n in read}
 
 
+#: The physics modules each FMU imports (its bundle's package, the FMU script imports it).
+OWN_PHYSICS = {
+    "Motor": {"requirements", "motor", "coupling", "contract", "params", "_jit", "slave"},
+    "FlexibleCoupling": {"requirements", "coupling", "contract", "params", "_jit", "slave"},
+    "Drillstring": {"requirements", "drillstring", "modal", "coupling", "friction", "contract", "params", "_jit",
+                    "slave"},
+}
+
+LOADED_MODULES = """
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description(sys.argv[1])
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="probe")
+fmu.instantiate()
+print(" ".join(sorted(m.partition(".")[2] for m in sys.modules if m.startswith("drilltwin_physics_") and "." in m)))
+"""
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_each_fmu_imports_its_own_physics_only(built_fmus, name, tmp_path):
+    done = subprocess.run([sys.executable, "-c", LOADED_MODULES, str(built_fmus[name])], env=_clean_env(),
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert set(done.stdout.split()) == OWN_PHYSICS[name]
+
+
 #: name -> (start values, outputs read at STOP)
 C_HOST_CASES = {
     "Motor": ({}, ("flange.w", "flange.phi", "i")),
