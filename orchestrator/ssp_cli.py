@@ -48,7 +48,10 @@ def register(subparsers) -> None:
     )
     sub = p.add_subparsers(dest="ssp_command", metavar="ACTION")
     e = sub.add_parser("export", help="write the built-in system (or a given SSP's) as an SSP archive",
-                       description="Write the system with its FMUs inside, validated against the SSP 1.0 schemas.")
+                       description="Write the system with its FMUs inside, validated against the SSP 1.0 schemas. "
+                                   "The supply voltage (input supply_voltage [V]) and the surface measurements "
+                                   "(outputs motor_current [A], axial_acceleration [m/s2], rotary_speed [rad/s], "
+                                   "lateral_acceleration [m/s2]) are the system's own connectors.")
     e.add_argument("--out", required=True, metavar="FILE.ssp", help="archive to write (replaced atomically)")
     e.add_argument("--system", metavar="FILE.ssp", help="re-export this SSP instead of the built-in system")
     e.add_argument("--no-system-connectors", action="store_true",

@@ -381,6 +381,10 @@ def test_cli_exports_a_valid_archive_and_reports_bad_input(tmp_path, capsys):
     assert main(["ssp", "show", str(out)]) == 0
     # 8 efforts and motions, 8 of the coupling's expansion into the drillstring, 3 into the motor
     assert "19 connections, system connectors: 1 in, 4 out" in capsys.readouterr().out
+    flat = tmp_path / "libcosim.ssp"
+    assert main(["ssp", "export", "--no-system-connectors", "--out", str(flat)]) == 0
+    assert main(["ssp", "show", str(flat)]) == 0
+    assert "19 connections, system connectors: 0 in, 0 out" in capsys.readouterr().out
     bad = tmp_path / "bad.ssp"
     bad.write_text("nope")
     assert main(["ssp", "show", str(bad)]) == 2
