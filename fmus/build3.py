@@ -14,9 +14,10 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from fmus.build import COMPONENTS, PHYSICS_DIR, REQUIREMENTS, WRAPPERS, bundle_name
+from fmus.build import COMPONENTS, NOT_BUNDLED, PHYSICS_DIR, WRAPPERS, bundle_name
 from fmus.errors import InputError
 from fmus.physics.ports import Component
+from fmus.physics.requirements import requirements_txt
 
 
 def build_fmus3(out_dir: Path, names: tuple[str, ...] = tuple(WRAPPERS)) -> dict[str, Path]:
@@ -53,9 +54,9 @@ def _build_here(out_dir: Path, names: tuple[str, ...]) -> dict[str, Path]:
         pkg = stage / bundle
         pkg.mkdir()
         for f in PHYSICS_DIR.glob("*.py"):
-            if f.name != "slave.py":
+            if f.name not in NOT_BUNDLED | {"slave.py"}:
                 shutil.copy2(f, pkg / f.name)
-        (stage / "requirements.txt").write_text(REQUIREMENTS)
+        (stage / "requirements.txt").write_text(requirements_txt())
         for name in names:
             # A module name of its own: an importer that loads the FMI 2.0 FMU too (one Python
             # in its process) must not get this one's class from sys.modules.
