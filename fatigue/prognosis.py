@@ -361,6 +361,9 @@ def prognose(time, loads, model: InfluenceModel, criterion: Criterion, curve: Li
             if screening and bound[part[0]] < SCREENING_FRACTION * d_max:
                 for f in futures + [f for later in in_flight for f in later]:
                     f.cancel()
+                # the bar ends full: the nodes left are done, proved below 1 % of the maximum damage
+                bar.set_postfix_str(f"{len(order) - bar.n} screened out", refresh=False)
+                bar.update(len(order) - bar.n)
                 break
             for k, f in zip(part, futures):
                 store(k, f.result())
