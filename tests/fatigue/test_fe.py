@@ -97,6 +97,7 @@ def generous_models(tmp_path_factory):
     return shouldered_bars(GENEROUS, tmp_path_factory.mktemp("fe-cache-generous"))
 
 
+@pytest.mark.slow  # two more 3D joint models: 214 s on the shared machine
 @pytest.mark.parametrize("geometry", list(GENEROUS))
 @pytest.mark.parametrize("load", ["tension", "bending", "torsion"])
 def test_kt_within_7_percent_of_peterson_for_generous_fillets(generous_models, geometry, load):
@@ -106,6 +107,7 @@ def test_kt_within_7_percent_of_peterson_for_generous_fillets(generous_models, g
     assert fe_kt(model, load) == pytest.approx(expected, rel=0.07)
 
 
+@pytest.mark.slow  # axisymmetric models of four fillets: 45 s on the shared machine
 def test_peterson_tension_fit_bias_grows_as_the_fillet_sharpens():
     # Axisymmetric model against the fit at D/d = 2: measured +2.9 % (r/d 0.4), +4.8 % (0.3),
     # +7.5 % (0.2), +13.3 % (0.1), +19.4 % (0.05). The fit's tension error is concentrated at
@@ -212,6 +214,7 @@ def test_cache_returns_the_same_tensors(tmp_path):
     np.testing.assert_allclose(other.influence, first.influence, rtol=1e-5, atol=1e-6 * np.abs(first.influence).max())
 
 
+@pytest.mark.slow  # three 3D joint models down to fillet_size 0.5: 186 s on the shared machine
 def test_mesh_refinement_converges(tmp_path):
     # Conforming displacement FE is too stiff: the compliance f.u grows monotonically with
     # refinement, by shrinking increments; Kt settles. No rate here: the graded, non-nested gmsh

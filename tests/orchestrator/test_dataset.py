@@ -75,6 +75,7 @@ def test_a_failing_run_is_recorded_and_the_others_complete(tmp_path):
     assert "diverged at t = " in err
 
 
+@pytest.mark.slow  # a batch killed and completed in processes of its own: 62 s on the shared machine
 def test_killed_batch_is_completed_without_redoing_finished_runs(tmp_path):
     out = tmp_path / "set"
     cmd = [sys.executable, "-m", "orchestrator.cli", "dataset", "--out", str(out), "--runs-per-class", "4",

@@ -275,6 +275,7 @@ print(hashlib.sha256(b"".join(r[k].tobytes() for k in keys)).hexdigest())
 """
 
 
+@pytest.mark.slow  # two fresh processes, one compiling every kernel: 85 s on the shared machine
 def test_a_seeded_run_is_bit_identical_whether_its_kernels_were_compiled_or_loaded_from_the_cache(tmp_path):
     # WH-H turns a last-bit difference into per-cent RMS differences within 3 s; with numba's fast
     # math ('reassoc', 'contract') the first process after a cold cache, which compiles the FMUs'

@@ -143,6 +143,7 @@ def test_vendor_motor_without_fmu_state_runs(system_12v, vendor_dir, map_file, b
     assert_within_2_percent(run(spec, refuses_state), builtin_means)
 
 
+@pytest.mark.slow  # one process per run: 55 s on the shared machine
 def test_once_per_process_vendor_motor_runs_in_processes_of_its_own(system_12v, vendor_dir, map_file, builtin_means):
     spec = vendor_system(system_12v, vendor_dir, map_file, kind="cs", once_per_process=True)
     assert needs_isolation(spec) and not needs_isolation(system_12v)

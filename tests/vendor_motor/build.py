@@ -90,7 +90,7 @@ def build_vendor_motor(out_dir: Path, kind: str = "cs", state: bool = True, once
             raise RuntimeError(f"gcc failed ({' '.join(cmd)}):\n{done.stderr}")
         xml = Template(TEMPLATE.read_text()).substitute(interface=_interface(kind, state, once_per_process))
         # Fixed timestamps: the same build gives the same bytes, so the extraction cache (keyed
-        # by content) is reused across test sessions.
+        # by content) is reused by every build of the same variant.
         with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
             for name, data in (("modelDescription.xml", xml.encode()),
                                (f"binaries/linux{bits}/{MODEL_IDENTIFIER}.so", library.read_bytes()),
