@@ -25,9 +25,7 @@ import pandas as pd
 from fmus.signals import MEASUREMENT_COLUMNS
 
 from classifiers.labels import CLASSES
-
-#: The one seed every classifier test and the benchmark derive their randomness from.
-SEED = 20240611
+from tests.conftest import SEED  # the suite's one seed: every classifier test and the benchmark draw from it
 
 SEVERITY = {"H": 1.0, "M": 0.5, "L": 0.22}
 NOISE = (0.01, 0.05, 0.02, 0.05)  # A, m/s2, rad/s, m/s2 in MEASUREMENT_COLUMNS order after time
