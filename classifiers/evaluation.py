@@ -137,7 +137,7 @@ def evaluate_bank(bank: HMMBank, runs: pd.DataFrame, window_s: float | None = No
             untrained_answers.extend(result.labels)
             continue
         # The baseline has no marginal form: an absent channel's scaled features sit at their mean.
-        frames = np.nan_to_num(bank._scale(frame_features(table, settings, bank.floor_var_)))
+        frames = np.nan_to_num(bank._scale(frame_features(table, settings, bank.floor_)))
         fs = sample_rate(table)
         spf = settings.samples_per_frame(fs)
         t0 = float(table["time"].iloc[0])

@@ -22,19 +22,19 @@ What a DAQ changes and the physics does not must not move the features (issue 14
    is flat up to the Nyquist frequency, while the drillstring's spectrum falls steeply above
    200 Hz and is cut by the anti-alias filter; :func:`white_noise_rms` reads the level in the
    recording's top band (:data:`NOISE_BAND` of the sample rate: the median periodogram over its
-   bins, median over 0.25 s frames).  Its share in the feature band, ``n_B^2``, is subtracted
-   from each frame's variance, at most the envelope's own in-band floor ``F^2``
-   (:func:`band_floor`: the envelope's largest white noise at its lowest rate), and ``F^2`` is
-   added back: every statistic is that of the signal plus exactly the floor noise, whatever noise
-   the chain had.  Below ``F`` a signal is not told apart from noise (the envelope allows that much).
+   bins, median over 0.25 s frames).  Its share in the feature band, ``n_B^2`` (of at most the
+   envelope's largest noise), is subtracted from each frame's variance and a fixed floor ``F^2``
+   (:class:`NoiseFloor`: half the envelope's largest white noise at its lowest rate) is added:
+   every statistic is that of the signal plus exactly the floor noise, whatever noise the chain
+   had.  Below ``F`` a signal is not told apart from noise.
 
 Statistics of a frame ``y`` of the band-limited signal (``n`` samples at ``f_c``), per channel,
-with ``v = max(var(y) - n_B^2, 0) + F^2``:
+with ``v = max(var(y) - n_B^2, 0) + F^2`` (``F`` the shape floor; ``log_std`` has a lower one):
 
 ``mean``
     Level of the channel (current and speed only).
 ``log_std``
-    ``0.5 log10(v)``: vibration amplitude above the floor.
+    ``0.5 log10(v)`` with the amplitude floor ``F_a = FLOOR_SHARE F``: vibration amplitude above it.
 ``log_kurt``
     ``log10(max(3 + k_4 / v^2, 1))`` with ``k_4`` the frame's fourth cumulant: impulsiveness
     (bit-bounce impacts).  Gaussian noise adds nothing to ``k_4``, so only ``v`` carries the floor.
@@ -118,10 +118,42 @@ def _band_integrals() -> tuple[float, float]:
 BAND_WIDTH_HZ, DERIVATIVE_GAIN = _band_integrals()
 
 
-def band_floor(max_white_rms: np.ndarray, min_rate_hz: float) -> np.ndarray:
-    """In-band floor variance ``F^2`` of each channel: the largest white noise of an envelope,
-    ``max_white_rms`` (rms at the sample rate, channel units), at its lowest rate ``min_rate_hz``."""
-    return np.asarray(max_white_rms, dtype=float) ** 2 * BAND_WIDTH_HZ / (0.5 * min_rate_hz)
+#: The amplitude floor's share of the envelope's worst in-band noise (rms).  The noise estimate is
+#: good to about 10 % in variance, so a measurement at the envelope's worst, its noise taken out,
+#: is left within a fraction of a floor this low, while quiet channels (forward whirl's lateral
+#: acceleration, 0.08-0.15 m/s2 against an in-band noise of up to 0.18 m/s2) still show above it.
+#: The shape statistics (kurtosis, mean frequency, spin harmonic) keep the whole worst noise as
+#: their floor: their sampling error grows with the noise taken out faster than the variance's.
+FLOOR_SHARE = 0.5
+
+
+@dataclass(frozen=True)
+class NoiseFloor:
+    """The noise floor of the features, set by a DAQ envelope.
+
+    Attributes
+    ----------
+    variance : numpy.ndarray, shape (n_channels,)
+        ``F^2`` of ``log_std``, each channel, in-band, channel units squared: :data:`FLOOR_SHARE`
+        of the envelope's largest white noise at its lowest rate, squared.
+    shape_variance : numpy.ndarray, shape (n_channels,)
+        ``F^2`` of the other statistics: the envelope's largest white noise at its lowest rate, in-band.
+    max_noise : numpy.ndarray, shape (n_channels,)
+        The envelope's largest white-noise rms of each channel: no more than this is taken out of a
+        measurement (an estimate above it holds the drillstring's own upper band).
+    """
+
+    variance: np.ndarray
+    shape_variance: np.ndarray
+    max_noise: np.ndarray
+
+    @classmethod
+    def of(cls, max_white_rms: np.ndarray, min_rate_hz: float) -> "NoiseFloor":
+        """The floor of an envelope's largest white noise ``max_white_rms`` (rms at the sample rate)
+        and lowest rate ``min_rate_hz``."""
+        max_white_rms = np.asarray(max_white_rms, dtype=float)
+        worst = max_white_rms**2 * BAND_WIDTH_HZ / (0.5 * min_rate_hz)
+        return cls(FLOOR_SHARE**2 * worst, worst, max_white_rms)
 
 
 @dataclass(frozen=True)
@@ -201,7 +233,7 @@ def noise_rms(df: pd.DataFrame) -> np.ndarray:
     return np.array([white_noise_rms(df[c].to_numpy(dtype=float), fs) for c in CHANNELS])
 
 
-def frame_features(df: pd.DataFrame, settings: FrameSettings, floor_var: np.ndarray,
+def frame_features(df: pd.DataFrame, settings: FrameSettings, floor: NoiseFloor,
                    noise: np.ndarray | None = None) -> np.ndarray:
     """Frame features of a checked measurement table.
 
@@ -211,8 +243,8 @@ def frame_features(df: pd.DataFrame, settings: FrameSettings, floor_var: np.ndar
         Checked measurement table (:func:`classifiers.measurements.check_measurements`).
     settings : FrameSettings
         Frame length.
-    floor_var : numpy.ndarray, shape (n_channels,)
-        In-band floor variance ``F^2`` of each channel (:func:`band_floor`), channel units squared.
+    floor : NoiseFloor
+        The features' noise floor (of the bank's DAQ envelope).
     noise : numpy.ndarray, shape (n_channels,), optional
         White-noise rms of each channel (default: :func:`noise_rms` of ``df``).
 
@@ -226,7 +258,6 @@ def frame_features(df: pd.DataFrame, settings: FrameSettings, floor_var: np.ndar
     fs = sample_rate(df)
     fc = CANONICAL_RATE_HZ
     n = settings.samples_per_frame(fc)
-    floor_var = np.asarray(floor_var, dtype=float)
     noise = noise_rms(df) if noise is None else np.asarray(noise, dtype=float)
     signals = {}
     for channel in CHANNELS:
@@ -244,20 +275,21 @@ def frame_features(df: pd.DataFrame, settings: FrameSettings, floor_var: np.ndar
             columns.extend(np.full(n_frames, np.nan) for _ in stats)
             continue
         frames = y[: n_frames * n].reshape(n_frames, n)
-        floor = floor_var[j]
-        # The measurement's in-band noise, taken out at most down to the envelope's floor.
-        removed = min(noise[j] ** 2 * BAND_WIDTH_HZ / (0.5 * fs), floor) if np.isfinite(noise[j]) else 0.0
+        # The measurement's in-band noise is taken out (at most the envelope's), the floor's put in.
+        removed = min(noise[j], floor.max_noise[j]) ** 2 * BAND_WIDTH_HZ / (0.5 * fs) if np.isfinite(noise[j]) else 0.0
+        floor_var = floor.shape_variance[j]
         mean = frames.mean(axis=1)
         dev = frames - mean[:, None]
-        var = np.maximum(dev.var(axis=1) - removed, 0.0) + floor
+        signal_var = np.maximum(dev.var(axis=1) - removed, 0.0)
+        var = signal_var + floor_var
         values = {
             "mean": lambda: mean,
-            "log_std": lambda: 0.5 * np.log10(var),
+            "log_std": lambda: 0.5 * np.log10(signal_var + floor.variance[j]),
             "log_kurt": lambda: np.log10(np.maximum(3.0 + ((dev**4).mean(axis=1) - 3.0 * dev.var(axis=1) ** 2) / var**2, 1.0)),
             "log_freq": lambda: np.log10(np.sqrt(
                 (np.maximum((fc * np.diff(frames, axis=1)).var(axis=1) - DERIVATIVE_GAIN * removed, 0.0)
-                 + DERIVATIVE_GAIN * floor) / var) / (2 * np.pi) + _FREQ_OFFSET_HZ),
-            "log_h2": lambda: _spin_harmonic_share(y[: n_frames * n], speed[: n_frames * n], fc, n, removed, floor, 2),
+                 + DERIVATIVE_GAIN * floor_var) / var) / (2 * np.pi) + _FREQ_OFFSET_HZ),
+            "log_h2": lambda: _spin_harmonic_share(y[: n_frames * n], speed[: n_frames * n], fc, n, removed, floor_var, 2),
         }
         columns.extend(values[stat]() for stat in stats)
     return np.column_stack(columns)

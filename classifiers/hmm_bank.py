@@ -71,7 +71,7 @@ from classifiers import calibration
 from classifiers.baseline import baseline_proba, fit_baseline, window_summary
 from classifiers import DEFAULT_WINDOW_S
 from classifiers.envelope import DAQEnvelope, load_envelope
-from classifiers.features import (FEATURE_CHANNEL, FEATURE_NAMES, FrameSettings, band_floor, frame_features, noise_rms,
+from classifiers.features import (FEATURE_CHANNEL, FEATURE_NAMES, FrameSettings, NoiseFloor, frame_features, noise_rms,
                                   window_starts)
 from classifiers.labels import CLASSES, UNKNOWN, check_label
 from classifiers.measurements import CHANNELS, UNITS, check_measurements, sample_rate
@@ -271,7 +271,7 @@ class _Prepared:
     sanity: np.ndarray  # sanity statistics of every window, shape (n_windows, n_channels, 4)
 
 
-def _prepare_run(table: pd.DataFrame, name: str, copy_rngs: list, envelope: DAQEnvelope, floor_var: np.ndarray,
+def _prepare_run(table: pd.DataFrame, name: str, copy_rngs: list, envelope: DAQEnvelope, floor: NoiseFloor,
                  frame_s: float, window_frames: int, hop_frames: int) -> list[_Prepared]:
     """A training run and its copies recorded through chains drawn across ``envelope``, prepared."""
     settings = FrameSettings(frame_s)
@@ -279,7 +279,7 @@ def _prepare_run(table: pd.DataFrame, name: str, copy_rngs: list, envelope: DAQE
     for rng in [None] + list(copy_rngs):
         recorded = table if rng is None else check_measurements(envelope.record(table, rng), name)
         noise = noise_rms(recorded)
-        frames = frame_features(recorded, settings, floor_var, noise)
+        frames = frame_features(recorded, settings, floor, noise)
         n = settings.samples_per_frame(sample_rate(recorded))
         slices = [slice(s * n, (s + window_frames) * n) for s in window_starts(len(frames), window_frames, hop_frames)]
         out.append(_Prepared(noise, frames, window_statistics(recorded, slices)))
@@ -551,14 +551,14 @@ class HMMBank:
         window_frames = settings.frames(self.window_s)
         split_seq, class_seq, baseline_seq, daq_seq = np.random.SeedSequence(self.random_state).spawn(4)
         self.envelope_ = self.envelope if self.envelope is not None else load_envelope()
-        self.floor_var_ = band_floor(self.envelope_.max_white_noise(), self.envelope_.min_rate_hz)
+        self.floor_ = NoiseFloor.of(self.envelope_.max_white_noise(), self.envelope_.min_rate_hz)
         tables = [check_measurements(df, names[i]) for i, df in enumerate(runs)]
         hop = max(1, window_frames // 4)
         # Each run and its recorded copies (which stay in its group: a run and its copies share a
         # fold), prepared in parallel: noise estimates, frame features and sanity statistics.
         prepared = self._map(_prepare_run, [
             (table, names[i], [np.random.default_rng(seq) for seq in copy_seq.spawn(self.daq_copies)], self.envelope_,
-             self.floor_var_, self.frame_s, window_frames, hop)
+             self.floor_, self.frame_s, window_frames, hop)
             for i, (table, copy_seq) in enumerate(zip(tables, daq_seq.spawn(len(runs))))], progress, "features")
         del tables
         groups = [i for i, copies in enumerate(prepared) for _ in copies]
@@ -843,7 +843,7 @@ class HMMBank:
         settings = FrameSettings(self.frame_s)
         noise = noise_rms(table)
         try:
-            frames = frame_features(table, settings, self.floor_var_, noise)
+            frames = frame_features(table, settings, self.floor_, noise)
         except ValueError as exc:
             raise InputError(f"{source}: {exc}") from exc
         if window_frames is None:

@@ -34,7 +34,7 @@ import numpy as np
 from fmus.errors import InputError
 from fmus.files import file_sha256
 
-from classifiers.features import FEATURE_NAMES
+from classifiers.features import FEATURE_NAMES, NoiseFloor
 from classifiers.envelope import DAQEnvelope
 from classifiers.hmm_bank import CHANNEL_SUBSETS, HMM_ARRAYS, HMMBank, SubsetCalibration, build_gmmhmm
 from classifiers.labels import CLASSES
@@ -108,7 +108,7 @@ def save_bank(bank: HMMBank, path: Path, metadata: dict | None = None) -> None:
                       "covariance_type": bank.covariance_type, "n_features": len(bank.feature_names_)},
         "scaler": {"mean": bank.scaler_mean_.tolist(), "scale": bank.scaler_scale_.tolist()},
         "daq_envelope": bank.envelope_.to_dict(),
-        "noise_floor_variance": bank.floor_var_.tolist(),
+        "noise_floor_variance": bank.floor_.variance.tolist(),
         "noise_limit": bank.noise_limit_.tolist(),
         "calibration": [{"absent": list(absent), "temperature": c.temperature, "posterior_floor": c.posterior_floor,
                          "ll_threshold": c.ll_threshold.tolist()} for absent, c in bank.calibration_.items()],
@@ -200,7 +200,10 @@ def load_bank(path: Path) -> HMMBank:
         bank.scaler_mean_ = np.array(document["scaler"]["mean"], dtype=float)
         bank.scaler_scale_ = np.array(document["scaler"]["scale"], dtype=float)
         bank.envelope_ = bank.envelope
-        bank.floor_var_ = np.array(document["noise_floor_variance"], dtype=float)
+        bank.floor_ = NoiseFloor.of(bank.envelope_.max_white_noise(), bank.envelope_.min_rate_hz)
+        _require(np.allclose(bank.floor_.variance, document["noise_floor_variance"], rtol=1e-9),
+                 f"{json_path}: the model's noise floor differs from what this drilltwin derives from its envelope; "
+                 "retrain the model")
         bank.noise_limit_ = np.array(document["noise_limit"], dtype=float)
         bank.calibration_ = {
             tuple(c["absent"]): SubsetCalibration(float(c["temperature"]), float(c["posterior_floor"]),
@@ -225,7 +228,7 @@ def load_bank(path: Path) -> HMMBank:
     n_classes = len(classes)
     _require(bank.scaler_mean_.shape == (n_features,) and bank.scaler_scale_.shape == (n_features,)
              and all(c.ll_threshold.shape == (n_classes,) for c in bank.calibration_.values())
-             and bank.floor_var_.shape == (len(CHANNELS),) and bank.noise_limit_.shape == (n_classes, len(CHANNELS))
+             and bank.floor_.variance.shape == (len(CHANNELS),) and bank.noise_limit_.shape == (n_classes, len(CHANNELS))
              and bank.baseline_coef_.shape == (n_classes, 2 * n_features)
              and bank.baseline_intercept_.shape == (n_classes,),
              f"{path}: scaler, thresholds or baseline do not match {n_classes} classes and {n_features} features")

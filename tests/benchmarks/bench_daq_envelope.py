@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import sys
 import time
 from pathlib import Path
@@ -47,6 +48,11 @@ from classifiers.measurements import CHANNELS, check_measurements, drop_settle, 
 
 #: Seed of the benchmark's chains; no test, training or calibration draws from it.
 CHAIN_SEED = 1414
+
+
+def _cpu_s() -> float:
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def _score(bank: HMMBank, tables: list[tuple[str, pd.DataFrame]], absent: tuple[str, ...] = ()) -> dict:
@@ -158,9 +164,11 @@ def main() -> int:
         runs = read_manifest(args.train)
         tables = [drop_settle(read_measurements(r.path), r.settle) for r in runs.itertuples()]
         bank = HMMBank(n_jobs=args.jobs)
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), _cpu_s()
         bank.fit(tables, list(runs["label"]), run_names=[str(r.path) for r in runs.itertuples()])
         figures["train_s"] = time.perf_counter() - started
+        # CPU seconds of this process and its workers: the wall time on a shared machine is not the figure.
+        figures["train_cpu_s"] = _cpu_s() - cpu
         figures["train_runs"] = len(tables)
         metadata = {"data": str(args.train)}
         if args.calibration:
@@ -171,7 +179,8 @@ def main() -> int:
             print(f"posteriors calibrated on {windows} windows of {args.calibration}", flush=True)
         bank.save(model, metadata=metadata)
         print(f"training (drilltwin train defaults: {bank.daq_copies} chain copies per run, {args.jobs} processes): "
-              f"{len(tables)} runs in {figures['train_s']:.1f} s; target <= 180 s for 200 runs", flush=True)
+              f"{len(tables)} runs in {figures['train_s']:.1f} s wall, {figures['train_cpu_s']:.1f} CPU s; "
+              "target <= 180 s for 200 runs", flush=True)
     bank = HMMBank.load(model)
 
     ideal = _ideal(args.eval)

@@ -6,13 +6,13 @@ from vibration_synthetic import SEED, synthetic_run
 from fmus.signals import MEASUREMENT_COLUMNS
 
 from classifiers.envelope import load_envelope
-from classifiers.features import (CANONICAL_RATE_HZ, FEATURE_NAMES, FrameSettings, band_floor, band_limited,
+from classifiers.features import (CANONICAL_RATE_HZ, FEATURE_NAMES, FrameSettings, NoiseFloor, band_limited,
                                   frame_features, noise_rms, white_noise_rms, window_starts)
 from classifiers.measurements import CHANNELS, check_measurements
 
 ENVELOPE = load_envelope()
-FLOOR = band_floor(ENVELOPE.max_white_noise(), ENVELOPE.min_rate_hz)
-TINY = np.full(len(CHANNELS), 1e-12)
+FLOOR = NoiseFloor.of(ENVELOPE.max_white_noise(), ENVELOPE.min_rate_hz)
+TINY = NoiseFloor(np.full(len(CHANNELS), 1e-12), np.full(len(CHANNELS), 1e-12), np.zeros(len(CHANNELS)))
 
 
 def _table(fs: float, seconds: float, current) -> pd.DataFrame:
@@ -72,8 +72,8 @@ def _window_means(table: pd.DataFrame) -> np.ndarray:
 @pytest.mark.parametrize("label", ["BB-M", "WH-L", "SS-L"])
 def test_features_do_not_follow_the_acquisition_chain(label):
     """Chains across the envelope (rates, filters, noise, steps, offsets, gains) move the window-mean
-    features by a small share of their spread over the classes."""
-    ideal = synthetic_run(label, SEED + 3, duration=10.0)
+    features of an ideal (noise-free, as simulated) run by a small share of their spread over the classes."""
+    ideal = synthetic_run(label, SEED + 3, duration=10.0, noise=(0.0, 0.0, 0.0, 0.0))
     reference = _window_means(ideal)
     spread = np.std([_window_means(synthetic_run(c, SEED + 4, duration=10.0))
                      for c in ("SS-H", "SS-L", "BB-H", "BB-L", "WH-H", "WH-L", "NORMAL")], axis=0)
@@ -81,8 +81,8 @@ def test_features_do_not_follow_the_acquisition_chain(label):
     recorded = np.array([_window_means(ENVELOPE.record(ideal, rng)) for _ in range(6)])
     level = np.array([name.endswith(".mean") for name in FEATURE_NAMES])
     shifts = np.abs(recorded - reference)[:, ~level] / spread[~level]
-    # The synthetic runs carry white noise of their own at 1 kHz, which a faster chain's noise band
-    # never sees (it is interpolated, not white there): the largest shift, 0.28, is that noise.
+    # The largest, 0.28: the spin-harmonic share of WH-L's speed ripple, below its floor, on a
+    # 636 Hz chain without anti-alias filter (the share of a noise-level fluctuation wanders).
     assert shifts.max() < 0.3, dict(zip(np.array(FEATURE_NAMES)[~level], shifts.max(axis=0).round(3)))
     # a level (current, speed) moves with the gain alone
     np.testing.assert_array_less(np.abs(recorded[:, level] / reference[level] - 1), ENVELOPE.max_gain_error + 0.005)

@@ -52,8 +52,10 @@ def _impacts(t: np.ndarray, rate_hz: float, amplitude: float, rng: np.random.Gen
     return out
 
 
-def synthetic_run(label: str, seed: int, duration: float = 20.0, fs: float = 1000.0) -> pd.DataFrame:
-    """One run of class ``label``: a measurement table of ``duration`` s at ``fs`` Hz."""
+def synthetic_run(label: str, seed: int, duration: float = 20.0, fs: float = 1000.0,
+                  noise: tuple[float, ...] = NOISE) -> pd.DataFrame:
+    """One run of class ``label``: a measurement table of ``duration`` s at ``fs`` Hz, with white
+    sensor noise of ``noise`` (rms per channel; zeros: as ideal as the simulator's signals)."""
     rng = np.random.default_rng(seed)
     t = np.arange(int(round(duration * fs))) / fs
     omega = 10.4 * rng.uniform(0.95, 1.05)
@@ -83,7 +85,7 @@ def synthetic_run(label: str, seed: int, duration: float = 20.0, fs: float = 100
         current += 0.1 * a + 0.03 * a * np.sin(2 * np.pi * f_w * t)
         axial += 0.5 * a * np.sin(2 * np.pi * 2 * f_w * t)
     channels = [current, axial, speed, lateral]
-    for x, sigma in zip(channels, NOISE):
+    for x, sigma in zip(channels, noise):
         x += rng.normal(0.0, sigma, size=t.size)
     lateral_magnitude = np.abs(channels[3])
     return pd.DataFrame(dict(zip(MEASUREMENT_COLUMNS, [t, channels[0], channels[1], channels[2], lateral_magnitude])))
