@@ -179,7 +179,8 @@ def classify_command(args: argparse.Namespace) -> int:
         print(f"  {entry['channel']:<22} noise {entry['noise_rms']:.3g} {entry['unit']} rms{offset}{clipped}{verdict}")
     for channel in CHANNELS:
         if all(channel not in used for used in result.channels):
-            print(f"  {channel:<22} missing: classified on the other channels (marginalised), with the confidence "
+            state = "missing" if all(e["channel"] != channel for e in result.acquisition) else "flat-lined throughout"
+            print(f"  {channel:<22} {state}: classified on the other channels (marginalised), with the confidence "
                   "of a model without it")
     print(f"{'start_s':>8} {'end_s':>8}  {'label':<8} {'p':>6}  {'best avg log-lik':>16}  reason")
     for i, label in enumerate(result.labels):

@@ -22,7 +22,6 @@ through an acquisition chain drawn across the bank's DAQ envelope (seeded by ``s
 from __future__ import annotations
 
 import zlib
-from pathlib import Path
 
 import numpy as np
 import pandas as pd

@@ -95,7 +95,8 @@ def test_load_history_database_is_reused(trained, measurement, tmp_path):
 def test_out_of_distribution_measurement_stops_the_prognosis(trained, measurement, tmp_path):
     _, model = trained
     flat = pd.read_csv(measurement)
-    flat["axial_acceleration"] = 0.0  # a dropped channel
+    # two dropped channels (one alone is marginalised out and the rest classified, issue 14)
+    flat[["axial_acceleration", "motor_current"]] = 0.0
     bad = tmp_path / "flat.csv"
     flat.to_csv(bad, index=False)
     out = tmp_path / "flat_report"
