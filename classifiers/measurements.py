@@ -256,7 +256,7 @@ def read_manifest(directory: Path) -> pd.DataFrame:
 
 
 def _library_settle(scenario: str) -> float:
-    from orchestrator.scenarios import library
+    from orchestrator.experiments.scenarios import library
 
     known = library()
     return float(known[scenario].settle) if scenario in known else 0.0

@@ -38,8 +38,8 @@ def _build(args) -> int:
 
 def _container(args) -> int:
     from fmus.files import check_output_file
-    from orchestrator.container import export_container
-    from orchestrator.ssp import load_system
+    from orchestrator.system.container import export_container
+    from orchestrator.system.ssp import load_system
 
     check_output_file(args.out, (".fmu",))
     print(export_container(load_system(args.system), Path(args.out)))

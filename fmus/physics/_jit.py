@@ -34,7 +34,7 @@ BUNDLED = _PACKAGE.startswith("drilltwin_physics_")
 
 def cache_root() -> Path:
     """drilltwin's cache folder: ``$DRILLTWIN_CACHE``, else ``~/.cache/drilltwin`` (the same rule as
-    orchestrator.fmu.cache_root; repeated here because an FMU carries this package alone)."""
+    orchestrator.cosim.fmu.cache_root; repeated here because an FMU carries this package alone)."""
     root = os.environ.get("DRILLTWIN_CACHE")
     return Path(root) if root else Path.home() / ".cache" / "drilltwin"
 

@@ -44,10 +44,10 @@ import numpy as np
 
 from fmus.errors import InputError
 from fmus.signals import MEASUREMENTS
-from orchestrator.master import SolverSettings
-from orchestrator.monolithic import DETERMINATE_BELOW, PERTURBATION, at_half_step, perturbed, run_monolithic
-from orchestrator.scenarios import get_scenario, library
-from orchestrator.system import builtin_master
+from orchestrator.cosim.master import SolverSettings
+from orchestrator.experiments.monolithic import DETERMINATE_BELOW, PERTURBATION, at_half_step, perturbed, run_monolithic
+from orchestrator.experiments.scenarios import get_scenario, library
+from orchestrator.system.spec import builtin_master
 
 SURFACE = [s.source for s in MEASUREMENTS]
 

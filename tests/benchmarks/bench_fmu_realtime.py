@@ -18,16 +18,16 @@ import time
 import numpy as np
 
 from fmus.physics.drillstring import Drillstring
-from orchestrator.master import SolverSettings
-from orchestrator.monolithic import run_monolithic
-from orchestrator.system import builtin_master
+from orchestrator.cosim.master import SolverSettings
+from orchestrator.experiments.monolithic import run_monolithic
+from orchestrator.system.spec import builtin_master
 
 SURFACE = [("motor", "i"), ("drillstring", "platform.a"), ("drillstring", "top.w"), ("drillstring", "top.a_lat")]
 CONTACT = [("drillstring", f"segment[{j}].wall_force") for j in range(1, 10)]
 def case(seed=0):
     """The WH-M scenario (forward whirl against a smooth wall, in contact most of the time) with
     the supply voltage lowered to about 100 rpm at the string top."""
-    from orchestrator.scenarios import get_scenario
+    from orchestrator.experiments.scenarios import get_scenario
 
     values = get_scenario("WH-M").sample(seed)
     values["motor"]["v"] = 11.2

@@ -4,7 +4,7 @@ its shim and straight through pythonfmu's library beside it, alternately.
     python tests/benchmarks/bench_status_shim.py [--calls 5000] [--rounds 30]
 
 The master's hot calls (fmi2SetReal, fmi2DoStep, fmi2GetReal of one value, through ctypes.PyDLL as
-orchestrator.master calls a pythonfmu FMU) are timed in both, per call, best of the rounds; prints
+orchestrator.cosim.master calls a pythonfmu FMU) are timed in both, per call, best of the rounds; prints
 the times and their ratio (target: no measurable difference, ratio 1.00 within the noise).
 """
 
@@ -21,7 +21,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from fmus.build import PYTHONFMU_LIBRARY
-from orchestrator.system import builtin_fmu_dir
+from orchestrator.system.spec import builtin_fmu_dir
 
 
 def instance(unzipdir: Path, md, name):

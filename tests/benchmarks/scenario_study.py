@@ -18,8 +18,8 @@ from multiprocessing import Pool
 
 import numpy as np
 
-from orchestrator.scenarios import library
-from orchestrator.truth import SURFACE_SIGNALS, monolithic_truth, thresholds
+from orchestrator.experiments.scenarios import library
+from orchestrator.experiments.truth import SURFACE_SIGNALS, monolithic_truth, thresholds
 
 INDICATORS = ("stick_slip_index", "stick_fraction", "liftoff_fraction", "load_fluctuation",
               "wall_contact_duty", "lateral_ratio", "whirl_ratio")

@@ -5,7 +5,7 @@ import pytest
 from vibration_synthetic import SEED, synthetic_run
 
 from fmus.errors import InputError
-from orchestrator.scenarios import library
+from orchestrator.experiments.scenarios import library
 
 from classifiers.measurements import drop_settle, read_manifest
 

@@ -6,13 +6,13 @@ from pathlib import Path
 from vibration_synthetic import SEED, write_dataset
 
 from orchestrator.cli import main
-from orchestrator.dataset import DatasetSpec, generate
+from orchestrator.experiments.dataset import DatasetSpec, generate
 
 BOUNCE = Path(__file__).parents[1] / "orchestrator" / "bounce_test.toml"  # settle 1 s
 
 
 def test_dataset_warns_when_its_runs_hold_less_than_the_default_window(tmp_path, caplog):
-    with caplog.at_level(logging.WARNING, logger="orchestrator.dataset"):
+    with caplog.at_level(logging.WARNING, logger="orchestrator.experiments.dataset"):
         generate(DatasetSpec(out=str(tmp_path / "set"), classes=(str(BOUNCE),), runs_per_class=1, duration=1.5),
                  workers=1, progress=False)
     warning = [r.getMessage() for r in caplog.records if "default" in r.getMessage()]

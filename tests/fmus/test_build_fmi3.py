@@ -87,8 +87,8 @@ def test_coupling_and_drillstring_fmi3_builds_agree_with_fmi2_through_fmpy(built
 def test_system_of_fmi3_builds_runs_in_our_master_as_the_fmi2_one(built_fmus, fmi3_fmus):
     from dataclasses import replace
 
-    from orchestrator.fmi3 import Slave3
-    from orchestrator.system import BUILTIN, builtin_system
+    from orchestrator.cosim.fmi3 import Slave3
+    from orchestrator.system.spec import BUILTIN, builtin_system
 
     fmi2 = replace(builtin_system(), components={name: built_fmus[ident] for name, ident in BUILTIN.items()})
     fmi3 = replace(fmi2, components={name: fmi3_fmus[ident] for name, ident in BUILTIN.items()})
@@ -106,8 +106,8 @@ def test_system_of_fmi3_builds_runs_in_our_master_as_the_fmi2_one(built_fmus, fm
 def test_bad_parameter_is_refused_by_the_fmi3_fmu_naming_it(fmi3_fmus):
     """The FMU's own message, through the FMI 3.0 log callback, reaches the master's error."""
     from fmus.errors import SimulationError
-    from orchestrator.fmu import load_fmu
-    from orchestrator.master import Master
+    from orchestrator.cosim.fmu import load_fmu
+    from orchestrator.cosim.master import Master
 
     # pythonfmu3 returns fmi3Fatal for it (no status shim for FMI 3.0, see fmus/physics/slave3.py)
     with pytest.raises(SimulationError, match=r"motor: setting R = -1.0 failed: motor: non-physical parameter: "
@@ -119,8 +119,8 @@ def test_bad_parameter_is_refused_by_the_fmi3_fmu_naming_it(fmi3_fmus):
 
 def test_a_non_finite_input_is_refused_by_the_fmi3_fmu(fmi3_fmus):
     from fmus.errors import SimulationError
-    from orchestrator.fmu import load_fmu
-    from orchestrator.master import Master
+    from orchestrator.cosim.fmu import load_fmu
+    from orchestrator.cosim.master import Master
 
     with pytest.raises(SimulationError, match=r"input v = nan is not finite"):
         with Master({"motor": load_fmu(fmi3_fmus["Motor"])}, []) as m:

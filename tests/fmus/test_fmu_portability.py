@@ -25,8 +25,8 @@ STOP, STEP = 1.0, 1e-3
 @pytest.fixture(scope="module")
 def container_fmu(built_fmus, tmp_path_factory):
     """The built-in system as one container FMU, over this session's FMUs."""
-    from orchestrator.container import export_container
-    from orchestrator.system import BUILTIN, SystemSpec, builtin_connections
+    from orchestrator.system.container import export_container
+    from orchestrator.system.spec import BUILTIN, SystemSpec, builtin_connections
 
     spec = SystemSpec(components={inst: built_fmus[ident] for inst, ident in BUILTIN.items()},
                       connections=builtin_connections(), values={"motor": {"v": 12.0}})

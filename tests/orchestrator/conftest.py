@@ -8,7 +8,7 @@ BOUNCE = HERE / "bounce_test.toml"
 
 @pytest.fixture(scope="session")
 def system():
-    from orchestrator.system import builtin_system
+    from orchestrator.system.spec import builtin_system
 
     return builtin_system()
 

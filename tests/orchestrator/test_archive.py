@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 
 from fmus.errors import InputError
-from orchestrator.archive import EVICTION_GRACE, MiB, Limits, check_expansion
-from orchestrator.fmu import check_archive, extract_once, extraction_cache, load_fmu
-from orchestrator.ssp import SSD_NAME, read_ssp
+from orchestrator.cosim.archive import EVICTION_GRACE, MiB, Limits, check_expansion
+from orchestrator.cosim.fmu import check_archive, extract_once, extraction_cache, load_fmu
+from orchestrator.system.ssp import SSD_NAME, read_ssp
 
 GiB = 1 << 30
 SSD = b'<?xml version="1.0"?><ssd:SystemStructureDescription/>'

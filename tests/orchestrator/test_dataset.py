@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from fmus.errors import InputError
-from orchestrator.dataset import DatasetSpec, generate, run_id
+from orchestrator.experiments.dataset import DatasetSpec, generate, run_id
 
 HERE = Path(__file__).parent
 
@@ -132,8 +132,8 @@ def test_emulated_set_is_the_emulator_recorded_in_the_training_layout(tmp_path):
     """`dataset --emulate`: same manifest and files as a training set, each run the emulated rig
     (its own segment count and parameter shifts, the DAQ's 12-bit grid), labelled by its truth."""
     from orchestrator.cli import main
-    from orchestrator.emulate import emulate
-    from orchestrator.scenarios import get_scenario
+    from orchestrator.experiments.emulate import emulate
+    from orchestrator.experiments.scenarios import get_scenario
 
     out = tmp_path / "emu"
     assert main(["dataset", "--out", str(out), "--classes", str(HERE / "bounce_test.toml"), "--runs-per-class", "2",
@@ -154,7 +154,7 @@ def test_emulated_set_is_the_emulator_recorded_in_the_training_layout(tmp_path):
 
 
 def test_model_variation_spreads_the_parameters_on_the_training_models_form(tmp_path):
-    from orchestrator.emulate import SHIFTED
+    from orchestrator.experiments.emulate import SHIFTED
 
     nominal = generate(spec(tmp_path / "a", runs=2), workers=1, progress=False)
     varied = generate(DatasetSpec(out=str(tmp_path / "b"), classes=(str(HERE / "bounce_test.toml"),), runs_per_class=2,
@@ -180,7 +180,7 @@ def test_emulated_set_refuses_a_model_variation(tmp_path):
 def test_fill_runs_further_seeds_until_the_class_is_full_or_the_limit(tmp_path):
     """A scenario named WH-H that really bounces never fills its class: fill stops at the limit, and
     every extra run keeps the label its truth gives."""
-    from orchestrator.dataset import FILL_LIMIT
+    from orchestrator.experiments.dataset import FILL_LIMIT
 
     text = (HERE / "bounce_test.toml").read_text()
     text = text.replace('name = "BB-M"', 'name = "WH-H"').replace('mechanism = "bit-bounce"', 'mechanism = "whirl"')
@@ -197,8 +197,8 @@ def test_fill_runs_further_seeds_until_the_class_is_full_or_the_limit(tmp_path):
 def test_a_set_made_under_another_truth_rule_is_relabelled_from_its_stored_metrics(tmp_path):
     """Running the command again on a finished set relabels records whose label the current truth
     rule no longer gives (here a record carrying a stale whirl label), without simulating again."""
-    from orchestrator.dataset import relabel
-    from orchestrator.truth import label_from_truth
+    from orchestrator.experiments.dataset import relabel
+    from orchestrator.experiments.truth import label_from_truth
 
     out = tmp_path / "set"
     first = generate(spec(out, runs=2), workers=1, progress=False)

@@ -6,7 +6,7 @@ import pytest
 
 from fmus.signals import MEASUREMENT_COLUMNS
 from orchestrator.cli import main
-from orchestrator.emulate import SHIFTED, Perturbation
+from orchestrator.experiments.emulate import SHIFTED, Perturbation
 
 
 def test_perturbation_shifts_within_bounds_and_changes_model_form():

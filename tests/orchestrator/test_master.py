@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from fmus.errors import InputError, SimulationError
-from orchestrator.master import SolverSettings
-from orchestrator.monolithic import DETERMINATE_BELOW, at_half_step, perturbed, run_monolithic
+from orchestrator.cosim.master import SolverSettings
+from orchestrator.experiments.monolithic import DETERMINATE_BELOW, at_half_step, perturbed, run_monolithic
 
 SURFACE = [("motor", "i"), ("drillstring", "platform.a"), ("drillstring", "top.w"), ("drillstring", "top.a_lat")]
 CASE = {"motor": {"v": 12.0}, "drillstring": {"cam_step": 0.004, "lateral_disturbance": 2e-3, "bit_imbalance": 1e-3}}
@@ -66,7 +66,7 @@ def census(system, scenario, seeds):
     """(seed, signal, |RMS difference| co-sim vs monolithic, the reference's own largest move
     under at_half_step and perturbed), relative, for each surface signal of 5 s runs."""
     from fmus.signals import MEASUREMENTS
-    from orchestrator.scenarios import get_scenario
+    from orchestrator.experiments.scenarios import get_scenario
 
     keys = [sig.source for sig in MEASUREMENTS]
     entries = []
@@ -108,7 +108,7 @@ def test_every_determinate_entry_of_a_small_census_is_within_1_percent(system, s
 @pytest.mark.slow
 def test_every_determinate_entry_of_every_scenario_is_within_1_percent(system):
     """Seeds 0..2 of every scenario (30 runs, about 6 min); the 20-seed census is the benchmark's."""
-    from orchestrator.scenarios import library
+    from orchestrator.experiments.scenarios import library
 
     entries = [e for scen in library() for e in census(system, scen, (0, 1, 2))]
     assert_determinate_entries_within_1_percent(entries, at_least=60)
@@ -120,7 +120,7 @@ def test_every_40_seed_ensemble_mean_is_within_1_percent(system, scenario):
     """The ensemble a training set is drawn from, for the scenarios whose single runs are not all
     determinate: the mean RMS over seeds 0..39 of every surface signal (about 4 min each)."""
     from fmus.signals import MEASUREMENTS
-    from orchestrator.scenarios import get_scenario
+    from orchestrator.experiments.scenarios import get_scenario
 
     keys = [sig.source for sig in MEASUREMENTS]
     cosim, mono = {k: [] for k in keys}, {k: [] for k in keys}
@@ -142,7 +142,7 @@ def test_the_misses_are_runs_a_rounding_level_perturbation_moves_and_the_passes_
     """Why single runs are judged only where determinate: a 1e-7 relative change of the supply
     voltage (1.2 uV) moves SS-M's monolithic axial-acceleration RMS by more than the 1 % target,
     and leaves a regular run (SS-H) unmoved to 0.01 % (it responds in proportion: 3e-4 %)."""
-    from orchestrator.scenarios import get_scenario
+    from orchestrator.experiments.scenarios import get_scenario
 
     key = ("drillstring", "platform.a")
     moved = {}
@@ -182,7 +182,7 @@ def test_failed_run_reports_the_fmu_message_and_frees_instances(system):
 
 def test_fmu_messages_reach_their_own_master_after_another_master_is_gone(system):
     """fmpy's logger proxy forwards every FMU's messages to one process-wide callback, the last
-    registered (orchestrator.master._route): a message from a live instance must still reach its
+    registered (orchestrator.cosim.master._route): a message from a live instance must still reach its
     own master once a master registered later is closed and collected (it used to crash)."""
     import gc
 
@@ -220,8 +220,8 @@ def test_zero_copy_inputs_and_outputs_change_no_result(system, monkeypatch):
 
 
 def test_bad_connections_and_records_are_named(system):
-    from orchestrator.master import Connection, Master
-    from orchestrator.fmu import load_fmu
+    from orchestrator.cosim.master import Connection, Master
+    from orchestrator.cosim.fmu import load_fmu
 
     fmus = {n: load_fmu(p) for n, p in system.components.items()}
     with pytest.raises(InputError, match="no variable 'flange.torque'"):
@@ -237,8 +237,8 @@ def test_a_coupling_without_its_expansion_holds_the_torque(system, tmp_path):
     # step, the co-simulation as it was before the expansion: NORMAL's platform acceleration
     # misses the monolithic run by 22.7 % (measured, 3 s run), against 0.21 % with the expansion.
     from fmus.physics import ports
-    from orchestrator.scenarios import get_scenario
-    from orchestrator.vendor import read_map, replace_component
+    from orchestrator.experiments.scenarios import get_scenario
+    from orchestrator.system.vendor import read_map, replace_component
 
     core = [p.name for p in ports.COUPLING.ports if not p.optional]
     optional = [p.name for p in ports.COUPLING.ports if p.optional]
@@ -266,8 +266,8 @@ def test_a_coupling_without_its_expansion_holds_the_torque(system, tmp_path):
 
 _REPLAY = """
 import hashlib, sys
-from orchestrator.scenarios import get_scenario
-from orchestrator.system import builtin_master
+from orchestrator.experiments.scenarios import get_scenario
+from orchestrator.system.spec import builtin_master
 keys = [("motor", "i"), ("drillstring", "platform.a"), ("drillstring", "top.w"), ("drillstring", "top.a_lat")]
 with builtin_master() as m:
     r = m.run(3.0, values=get_scenario("WH-H").sample(0), record=keys)

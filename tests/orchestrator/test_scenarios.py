@@ -5,8 +5,8 @@ import tomllib
 
 import pytest
 
-from orchestrator.scenarios import library
-from orchestrator.truth import THRESHOLDS_FILE, label_from_truth, monolithic_truth, thresholds
+from orchestrator.experiments.scenarios import library
+from orchestrator.experiments.truth import THRESHOLDS_FILE, label_from_truth, monolithic_truth, thresholds
 
 CLASSES = [f"{m}-{s}" for m in ("SS", "BB", "WH") for s in ("H", "M", "L")] + ["NORMAL"]
 

@@ -77,7 +77,7 @@ def test_scenarios_lists_thresholds(capsys):
 
 def test_tables_of_a_run_are_written_all_or_none(tmp_path):
     """A table that cannot be written leaves the others' existing files as they were."""
-    from orchestrator.io import write_tables
+    from orchestrator.experiments.io import write_tables
 
     old = tmp_path / "run.csv"
     old.write_text("precious\n")

@@ -18,9 +18,9 @@ import pytest
 
 from fmus.errors import InputError
 from fmus.signals import INPUTS, MEASUREMENTS
-from orchestrator.master import Connection, Output
-from orchestrator.ssp import NS, export_ssp, load_system, read_ssp
-from orchestrator.system import Input, builtin_system
+from orchestrator.cosim.master import Connection, Output
+from orchestrator.system.ssp import NS, export_ssp, load_system, read_ssp
+from orchestrator.system.spec import Input, builtin_system
 from tests.conftest import LIBCOSIM_EXECUTIONS
 
 SURFACE = (("motor", "i"), ("drillstring", "platform.a"), ("drillstring", "top.w"), ("drillstring", "top.a_lat"))
@@ -104,7 +104,7 @@ def test_exported_archive_validates_and_describes_the_system(ssp_file, spec):
 
 
 def test_round_trip_keeps_connections_values_and_experiment(ssp_file, spec, tmp_path):
-    from orchestrator.fmu import cache_root
+    from orchestrator.cosim.fmu import cache_root
 
     back = read_ssp(ssp_file)
     assert all(cache_root() / "ssp" in p.parents for p in back.components.values())
@@ -177,10 +177,10 @@ def test_container_fmu_matches_our_master(spec, master_runs, tmp_path):
     from fmpy import simulate_fmu
     from fmpy.validation import validate_fmu
 
-    from orchestrator.container import export_container
+    from orchestrator.system.container import export_container
 
-    from orchestrator.container import inner_platforms
-    from orchestrator.fmu import load_fmu
+    from orchestrator.system.container import inner_platforms
+    from orchestrator.cosim.fmu import load_fmu
 
     fmu = export_container(spec, tmp_path / "DrillTwinSystem.fmu")
     assert validate_fmu(str(fmu)) == []
@@ -398,7 +398,7 @@ def test_an_archive_without_system_connectors_is_read_by_the_builtin_names(libco
     the measurements are read, and a scenario's motor.v set, by their built-in names."""
     import pandas as pd
 
-    from orchestrator.run import run_values
+    from orchestrator.experiments.run import run_values
 
     old, new = read_ssp(libcosim_ssp_file), read_ssp(ssp_file)
     assert old.outputs == {} and old.inputs == {} and new.outputs and new.inputs

@@ -13,9 +13,9 @@ import pytest
 
 from fmus.errors import InputError
 from fmus.physics import motor
-from orchestrator.fmi3 import Slave3
-from orchestrator.ssp import NS, export_ssp, read_ssp
-from orchestrator.vendor import read_map, replace_component
+from orchestrator.cosim.fmi3 import Slave3
+from orchestrator.system.ssp import NS, export_ssp, read_ssp
+from orchestrator.system.vendor import read_map, replace_component
 
 HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("vendor_motor3_build", HERE.parent / "vendor_motor3" / "build.py")

@@ -23,7 +23,7 @@ def test_version_is_the_installed_distributions(capsys):
 
 
 def test_version_from_a_source_tree_that_was_never_installed(monkeypatch):
-    from orchestrator import version
+    from fmus import version
 
     def not_installed(name):
         raise metadata.PackageNotFoundError(name)
@@ -93,7 +93,7 @@ def _classification(labels, starts, window):
 
 
 def test_unknown_windows_are_merged_into_stretches_and_counted():
-    from orchestrator.report import unknown_share, unknown_stretches
+    from orchestrator.twin.report import unknown_share, unknown_stretches
 
     result = _classification(["UNKNOWN", "UNKNOWN", "BB-M", "BB-M", "UNKNOWN"], [0, 2, 4, 6, 8], 4.0)
     assert unknown_stretches(result) == [(0.0, 6.0), (8.0, 12.0)]
@@ -102,7 +102,7 @@ def test_unknown_windows_are_merged_into_stretches_and_counted():
 
 
 def test_signal_panels_are_not_scaled_by_the_start_up_spike():
-    from orchestrator.report import signal_limits
+    from orchestrator.twin.report import signal_limits
 
     t = np.arange(0, 10, 1e-3)
     current = 0.17 + 0.02 * np.sin(2 * np.pi * 3 * t)
@@ -124,7 +124,7 @@ def _report(condition="BB-M", labels=("UNKNOWN", "BB-M", "BB-M")):
 
 
 def test_the_last_line_gives_the_condition_and_the_life():
-    from orchestrator.twin import summary_lines
+    from orchestrator.twin.twin import summary_lines
 
     lines = summary_lines(_report())
     assert lines[0].startswith("1 of 3 windows (33 %) UNKNOWN")
@@ -152,7 +152,7 @@ class _Terminal:
 
 
 def test_a_simulation_shows_its_progress_on_a_terminal_only(monkeypatch):
-    from orchestrator.run import progress_bar
+    from orchestrator.experiments.run import progress_bar
 
     terminal = _Terminal()
     monkeypatch.setattr(sys, "stderr", terminal)

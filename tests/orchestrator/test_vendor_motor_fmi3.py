@@ -15,10 +15,10 @@ import pytest
 
 from fmus.errors import InputError
 from fmus.physics import motor
-from orchestrator.fmi3 import MESlave3, Slave3
-from orchestrator.fmu import load_fmu
-from orchestrator.master import Slave
-from orchestrator.vendor import read_map, replace_component
+from orchestrator.cosim.fmi3 import MESlave3, Slave3
+from orchestrator.cosim.fmu import load_fmu
+from orchestrator.cosim.master import Slave
+from orchestrator.system.vendor import read_map, replace_component
 
 HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("vendor_motor3_build", HERE.parent / "vendor_motor3" / "build.py")

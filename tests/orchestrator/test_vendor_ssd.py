@@ -17,9 +17,9 @@ import pytest
 
 from fmus.errors import InputError
 from fmus.physics import motor
-from orchestrator.ssp import NS, SSD_NAME, export_ssp, read_ssp
-from orchestrator.units import Unit, conversion, resolve
-from orchestrator.vendor import read_map, replace_component
+from orchestrator.system.ssp import NS, SSD_NAME, export_ssp, read_ssp
+from orchestrator.system.units import Unit, conversion, resolve
+from orchestrator.system.vendor import read_map, replace_component
 
 HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("vendor_motor_build", HERE.parent / "vendor_motor" / "build.py")

@@ -84,7 +84,7 @@ def test_report_has_every_figure_and_links_only_existing_files(report):
 
 
 def test_load_history_database_is_reused(trained, measurement, report, tmp_path):
-    from orchestrator.twin import load_database
+    from orchestrator.twin.twin import load_database
 
     _, model = trained
     first = report[1]["prognosis"]["conditions"]["BB-M"]
@@ -175,7 +175,7 @@ def test_follow_reports_the_change_of_condition(trained, tmp_path):
     import threading
     import time
 
-    from orchestrator.twin import TwinSettings, follow
+    from orchestrator.twin.twin import TwinSettings, follow
 
     root, model = trained
     a = tmp_path / "normal.csv"

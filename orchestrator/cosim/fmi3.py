@@ -1,6 +1,6 @@
 """FMI 3.0 FMUs in the master: thin adapters over fmpy's FMU3Slave and FMU3Model with the
-interface of the FMI 2.0 :class:`~orchestrator.master.Slave` and
-:class:`~orchestrator.me_slave.MESlave`, so the master, the vendor map and SSP reading take either.
+interface of the FMI 2.0 :class:`~orchestrator.cosim.master.Slave` and
+:class:`~orchestrator.cosim.me_slave.MESlave`, so the master, the vendor map and SSP reading take either.
 
 What FMI 3.0 changes, and how it is bridged here:
 

@@ -3,7 +3,7 @@
 Such an FMU (often generated embedded code with process-global state) may be instantiated once in
 a process's lifetime; the master refuses a second instance. :func:`run_isolated` runs a whole
 master in a fresh ``spawn`` process (a clean interpreter: nothing inherited from this one's loaded
-libraries) and returns its result. The high-level run (:func:`orchestrator.run.run_values`) does
+libraries) and returns its result. The high-level run (:func:`orchestrator.experiments.run.run_values`) does
 so automatically when :func:`needs_isolation` says a component requires it.
 """
 
@@ -32,7 +32,7 @@ def _run_here(spec, stop_time: float, values: dict, record, settings: SolverSett
 def run_isolated(spec, stop_time: float, values: dict | None = None, record=(), settings: SolverSettings | None = None) -> Result:
     """Run a master over ``spec`` (a SystemSpec) in a fresh spawned process and return its result.
 
-    Parameters as :meth:`orchestrator.master.Master.run`; ``values`` default to the system's
+    Parameters as :meth:`orchestrator.cosim.master.Master.run`; ``values`` default to the system's
     values and ``settings`` to its default experiment. A :class:`~fmus.errors.DrillTwinError`
     raised in the child is raised here unchanged; a child that dies (a crash in an FMU's native
     code) gives a SimulationError.

@@ -1,6 +1,6 @@
 """The scenario library: the paper's nine vibration conditions and a normal one, as TOML data files.
 
-A scenario file (``orchestrator/scenarios/<NAME>.toml``)::
+A scenario file (``orchestrator/experiments/scenarios/<NAME>.toml``)::
 
     name = "SS-M"
     mechanism = "stick-slip"          # stick-slip | bit-bounce | whirl | normal
@@ -20,7 +20,7 @@ A scenario file (``orchestrator/scenarios/<NAME>.toml``)::
     "drillstring.lateral_disturbance" = { uniform = [0.5e-3, 2e-3] }
 
 Every value is an FMU parameter or start value; the sampled values of a run are recorded whole in
-its metadata. The label of a run is decided from downhole truth (:mod:`orchestrator.truth`), not
+its metadata. The label of a run is decided from downhole truth (:mod:`orchestrator.experiments.truth`), not
 from the scenario's name.
 """
 

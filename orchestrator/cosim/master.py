@@ -1,5 +1,5 @@
 """Fixed-step co-simulation master on fmpy's low-level FMI 2.0 API (FMI 3.0 through the adapters of
-:mod:`orchestrator.fmi3`).
+:mod:`orchestrator.cosim.fmi3`).
 
 Each FMU is extracted once and its value references resolved once; instances are reset between
 runs and freed on every path. The step order is derived from port causality: a component whose
@@ -192,7 +192,7 @@ def _claim_process(name: str, info: FmuInfo) -> None:
     if info.sha256 in _INSTANTIATED_ONCE:
         raise InputError(f"{name}: {info.path.name} declares canBeInstantiatedOnlyOncePerProcess and was already "
                          "instantiated in this process: run it in a process of its own "
-                         "(orchestrator.isolation.run_isolated)")
+                         "(orchestrator.cosim.isolation.run_isolated)")
     _INSTANTIATED_ONCE.add(info.sha256)
 
 
@@ -444,7 +444,7 @@ class Master:
     settings : SolverSettings
     aliases : dict of str to dict, optional
         Per component: a name recorded under our contract -> the FMU's variable and conversion
-        (``.vendor``, ``.factor``, ``.offset``), see :attr:`orchestrator.system.SystemSpec.aliases`.
+        (``.vendor``, ``.factor``, ``.offset``), see :attr:`orchestrator.system.spec.SystemSpec.aliases`.
     outputs : dict of str to Output, optional
         The system's outputs, recorded by their name.
     """

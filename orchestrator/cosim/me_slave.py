@@ -1,7 +1,7 @@
 """Model Exchange FMUs in a co-simulation slot: the master integrates them.
 
 Many Modelica tools export Model Exchange only. :class:`MESlave` makes such an FMU look like a
-co-simulation :class:`~orchestrator.master.Slave`: over each communication step its inputs are
+co-simulation :class:`~orchestrator.cosim.master.Slave`: over each communication step its inputs are
 held (as a co-simulation slave holds them) and its continuous states advance by fixed-step
 classical RK4 (Hairer, Norsett & Wanner, Solving ODEs I, Sec. II.1) on the FMU's derivatives.
 """
@@ -29,7 +29,7 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 class MESlave(Slave):
     """One Model Exchange instance over fmpy's FMU2Model, with :class:`Slave`'s interface (FMI 3.0:
-    :class:`orchestrator.fmi3.MESlave3`).
+    :class:`orchestrator.cosim.fmi3.MESlave3`).
 
     Parameters
     ----------

@@ -8,7 +8,7 @@ from pathlib import Path
 def _export(args) -> int:
     from fmus.files import check_output_file
 
-    from .ssp import export_ssp, load_system
+    from orchestrator.system.ssp import export_ssp, load_system
 
     check_output_file(args.out, (".ssp",))
     path = export_ssp(load_system(args.system), Path(args.out),
@@ -18,7 +18,7 @@ def _export(args) -> int:
 
 
 def _show(args) -> int:
-    from .ssp import read_ssp
+    from orchestrator.system.ssp import read_ssp
 
     spec = read_ssp(Path(args.file))
     s = spec.settings

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 
 def _clean(args) -> int:
-    from .archive import human_size, clean
-    from .fmu import extraction_cache
+    from orchestrator.cosim.archive import human_size, clean
+    from orchestrator.cosim.fmu import extraction_cache
 
     for kind in ("FMU", "SSP"):
         folder = extraction_cache(kind)

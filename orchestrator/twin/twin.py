@@ -30,8 +30,8 @@ import pandas as pd
 from fmus.errors import InputError
 from fmus.signals import BIT_JOINT_LOADS, TIME
 
-from .fmu import cache_root, file_sha256
-from .io import read_table, write_json, write_table
+from orchestrator.cosim.fmu import cache_root, file_sha256
+from orchestrator.experiments.io import read_table, write_json, write_table
 
 log = logging.getLogger(__name__)
 
@@ -83,10 +83,10 @@ def load_database() -> Path:
 
 def load_history(condition: str, settings: TwinSettings, progress=None) -> tuple[pd.DataFrame, dict, bool]:
     """Bit-joint loads of ``condition`` run in its nominal parameter set: (loads, record, reused)."""
-    from .version import package_version
-    from .run import run_scenario
-    from .scenarios import get_scenario
-    from .system import builtin_system
+    from fmus.version import package_version
+    from orchestrator.experiments.run import run_scenario
+    from orchestrator.experiments.scenarios import get_scenario
+    from orchestrator.system.spec import builtin_system
 
     scenario = get_scenario(condition)
     system = builtin_system()
@@ -163,7 +163,7 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
     """
     from classifiers.hmm_bank import HMMBank
 
-    from .run import progress_bar
+    from orchestrator.experiments.run import progress_bar
 
     out = Path(out_dir)
     bank = HMMBank.load(Path(model_dir))

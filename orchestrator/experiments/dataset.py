@@ -11,11 +11,11 @@ Three kinds of set share this layout:
 
 * a training set: the scenarios on the training model as they are;
 * a domain-randomised training set (``model_variation > 0``): the physical parameters the
-  emulator shifts (:data:`orchestrator.emulate.SHIFTED` and the cam step) are also spread by up to
+  emulator shifts (:data:`orchestrator.experiments.emulate.SHIFTED` and the cam step) are also spread by up to
   ``model_variation`` per run, on the training model's own form (its segment count) and a seed
   stream of its own, so a classifier learns each class over a range of rigs;
 * an emulated set (``emulate``): every run on the physical-twin emulator
-  (:func:`orchestrator.emulate.emulate`: ``segments``, ``max_shift``, ``cam_shift``, the DAQ model),
+  (:func:`orchestrator.experiments.emulate.emulate`: ``segments``, ``max_shift``, ``cam_shift``, the DAQ model),
   the "measured" data to evaluate on.  The label is the downhole truth of the emulated run, and
   ``label_ok`` is false where it contradicts the scenario.
 
@@ -48,7 +48,7 @@ import pandas as pd
 from fmus.errors import InputError
 
 from .io import write_json, write_table
-from .version import package_version
+from fmus.version import package_version
 
 log = logging.getLogger(__name__)
 
@@ -95,7 +95,7 @@ class DatasetSpec:
             self.perturbation()  # checks the emulator's settings before any work
 
     def perturbation(self):
-        """The emulated rig's differences (:class:`orchestrator.emulate.Perturbation`)."""
+        """The emulated rig's differences (:class:`orchestrator.experiments.emulate.Perturbation`)."""
         from .emulate import Perturbation
 
         return Perturbation(n_segments=self.segments, max_shift=self.max_shift, cam_shift=self.cam_shift)
@@ -113,13 +113,13 @@ _WORKER: dict = {}
 
 
 def _worker_master():
-    from .system import builtin_system
+    from orchestrator.system.spec import builtin_system
 
     if "master" not in _WORKER:
         system = builtin_system()
         _WORKER["system"] = system
         _WORKER["master"] = system.master()
-        from .fmu import file_sha256
+        from orchestrator.cosim.fmu import file_sha256
 
         _WORKER["checksums"] = {n: file_sha256(p) for n, p in system.components.items()}
     return _WORKER["system"], _WORKER["master"], _WORKER["checksums"]
@@ -204,7 +204,7 @@ def write_manifest(out: Path) -> pd.DataFrame:
 def relabel(out: Path) -> int:
     """Relabel the finished runs of DIR from their stored truth metrics by the current truth rule.
 
-    The label is a function of the truth metrics (:func:`orchestrator.truth.label_from_truth`), so
+    The label is a function of the truth metrics (:func:`orchestrator.experiments.truth.label_from_truth`), so
     a change of the rule or its thresholds needs no new simulation: each ok record whose label
     differs from the rule's is rewritten (``label`` and ``label_ok``), and the manifest follows.
     The label in a run file's own metadata stays the one it was generated with.  Returns the

@@ -91,7 +91,7 @@ def emulate(scenario, seed: int, duration: float | None = None, perturbation: Pe
             daq=None, progress=None, system=None, master=None):
     """A "measured" table of ``scenario``: the perturbed rig, recorded through the DAQ model.
 
-    Returns (measurements, run) with run the underlying :class:`~orchestrator.run.RunResult`; its
+    Returns (measurements, run) with run the underlying :class:`~orchestrator.experiments.run.RunResult`; its
     label is the downhole truth of the emulated rig (which may differ from the scenario's name).
     ``system`` and ``master`` reuse a built system and its master between runs.
     """

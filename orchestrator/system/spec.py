@@ -12,8 +12,8 @@ from fmus.build import build_fmus, bundle_name
 from fmus.physics import ports
 from fmus.signals import INPUTS, MEASUREMENTS
 
-from .fmu import cache_root, load_fmu
-from .master import Connection, Master, Output, SolverSettings
+from orchestrator.cosim.fmu import cache_root, load_fmu
+from orchestrator.cosim.master import Connection, Master, Output, SolverSettings
 
 @dataclass(frozen=True)
 class Input:
@@ -50,7 +50,7 @@ class SystemSpec:
     stop_time : float
         Default experiment stop time [s].
     aliases : dict of str to dict
-        Per component played by a vendor FMU (:func:`orchestrator.vendor.replace_component`):
+        Per component played by a vendor FMU (:func:`orchestrator.system.vendor.replace_component`):
         our contract name -> the vendor variable and conversion (``.vendor``, ``.factor``,
         ``.offset``: ours = factor * vendor + offset), so values and records keep our names.
     outputs : dict of str to Output

@@ -1,6 +1,6 @@
 """Running one scenario: sample its values, co-simulate the system, label the run by downhole truth.
 
-The high-level layer over :class:`~orchestrator.master.Master` (as fmpy's ``simulate_fmu`` is over
+The high-level layer over :class:`~orchestrator.cosim.master.Master` (as fmpy's ``simulate_fmu`` is over
 its ``FMU2Slave``).
 """
 
@@ -18,10 +18,10 @@ from fmus.physics import ports
 from fmus.physics.drillstring import MAX_SEGMENTS
 from fmus.signals import BIT_JOINT_LOADS, MEASUREMENTS, TIME, TRUTH, segment_truth
 
-from .isolation import needs_isolation, run_isolated
-from .master import SolverSettings
+from orchestrator.cosim.isolation import needs_isolation, run_isolated
+from orchestrator.cosim.master import SolverSettings
 from .scenarios import Scenario, split_key
-from .system import SystemSpec, builtin_system
+from orchestrator.system.spec import SystemSpec, builtin_system
 from .truth import label_from_truth, truth_metrics
 
 _BUILTIN_TABLES = {c.instance: c for c in ports.COMPONENTS}
@@ -63,7 +63,7 @@ def parse_assignments(items) -> dict:
 
 def check_values(system: SystemSpec, values: dict) -> None:
     """Reject unknown components or variables (listing close names) and out-of-range parameters."""
-    from .fmu import load_fmu
+    from orchestrator.cosim.fmu import load_fmu
 
     for comp, vals in values.items():
         if comp not in system.components:

@@ -14,14 +14,14 @@ import sys
 
 from fmus.errors import DrillTwinError
 
-from .version import package_version
+from fmus.version import package_version
 
 # Modules that contribute sub-commands, in the order they appear in --help.
 COMMAND_MODULES = (
     "fmus.cli",
-    "orchestrator.commands",
-    "orchestrator.ssp_cli",
-    "orchestrator.cache_cli",
+    "orchestrator.cli.commands",
+    "orchestrator.cli.ssp_cli",
+    "orchestrator.cli.cache_cli",
     "classifiers.cli",
     "fatigue.cli",
 )
@@ -83,6 +83,3 @@ def main(argv: list[str] | None = None) -> int:
         print(f"drilltwin {args.command}: interrupted", file=sys.stderr)
         return 130
 
-
-if __name__ == "__main__":
-    sys.exit(main())

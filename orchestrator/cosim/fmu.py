@@ -57,13 +57,13 @@ def _declared_version(head: str) -> str | None:
 
 def extraction_cache(kind: str) -> Path:
     """The folder of extracted FMUs (``kind`` "FMU") or SSPs ("SSP"): one extraction per
-    archive content, bounded (:func:`orchestrator.archive.evict`)."""
+    archive content, bounded (:func:`orchestrator.cosim.archive.evict`)."""
     return cache_root() / {"FMU": "extracted", "SSP": "ssp"}[kind]
 
 
 def check_archive(path: Path, kind: str = "FMU") -> zipfile.ZipFile:
     """Open ``path`` as a zip whose every entry stays inside the extraction folder and whose
-    declared sizes stay within the extraction limits (:mod:`orchestrator.archive`)."""
+    declared sizes stay within the extraction limits (:mod:`orchestrator.cosim.archive`)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such {kind} file")

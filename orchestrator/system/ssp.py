@@ -11,7 +11,7 @@ SystemStructure schemas):
 
 * connections, with ``ssc:LinearTransformation`` (factor, offset) and unit conversion between the
   connectors' units through their ``BaseUnit`` definitions (factor, offset, exponents; names
-  resolved by :mod:`orchestrator.units`), applied before the transformation unless
+  resolved by :mod:`orchestrator.system.units`), applied before the transformation unless
   ``suppressUnitConversion="true"``;
 * a connector's unit is the unit the SSD speaks in; values cross the FMU boundary in the FMU
   variable's unit, converted when the two differ (the dimensions must agree);
@@ -48,9 +48,9 @@ from fmus.physics import ports
 from fmus.physics.units import BASE
 from fmus.signals import INPUTS, MEASUREMENTS, Signal
 
-from .fmu import FmuInfo, _close_names, check_archive, extract_once, extraction_cache, file_sha256, load_fmu
-from .master import Connection, Output, SolverSettings
-from .system import Input, SystemSpec
+from orchestrator.cosim.fmu import FmuInfo, _close_names, check_archive, extract_once, extraction_cache, file_sha256, load_fmu
+from orchestrator.cosim.master import Connection, Output, SolverSettings
+from .spec import Input, SystemSpec
 from .units import Unit, conversion, fmu_definitions, resolve
 
 NS = {
@@ -162,7 +162,7 @@ def _units_element(parent: ET.Element, tag: str, used: dict) -> None:
 
 
 def _fmu_units(info: FmuInfo) -> list:
-    """The unit definitions of ``info``, as :func:`orchestrator.units.resolve` takes them."""
+    """The unit definitions of ``info``, as :func:`orchestrator.system.units.resolve` takes them."""
     return [(info.path.name, fmu_definitions(info.model_description))]
 
 
@@ -806,7 +806,7 @@ def read_ssp(path) -> SystemSpec:
 def load_system(path=None) -> SystemSpec:
     """The system to simulate: the built-in one (``path`` None) or the SSP archive at ``path``."""
     if path is None:
-        from .system import builtin_system
+        from .spec import builtin_system
 
         return builtin_system()
     return read_ssp(path)

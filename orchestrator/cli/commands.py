@@ -22,11 +22,11 @@ def _outputs_must_differ(*paths):
 
 
 def _simulate(args) -> int:
-    from .io import check_writable, write_tables
-    from .master import SolverSettings
-    from .run import check_duration, parse_assignments, progress_bar, run_scenario
-    from .scenarios import check_seed, get_scenario
-    from .ssp import load_system
+    from orchestrator.experiments.io import check_writable, write_tables
+    from orchestrator.cosim.master import SolverSettings
+    from orchestrator.experiments.run import check_duration, parse_assignments, progress_bar, run_scenario
+    from orchestrator.experiments.scenarios import check_seed, get_scenario
+    from orchestrator.system.ssp import load_system
 
     scenario = get_scenario(args.scenario)
     overrides = parse_assignments(args.set)
@@ -47,14 +47,14 @@ def _simulate(args) -> int:
 
         check_output_file(args.write_ssp, (".ssp",))
     if args.replace:
-        from .vendor import read_map, replace_component
+        from orchestrator.system.vendor import read_map, replace_component
 
         name, sep, fmu = args.replace.partition("=")
         if not sep or not fmu:
             raise InputError(f"--replace {args.replace!r}: expected COMPONENT=FILE.fmu")
         system = replace_component(system, name, Path(fmu), read_map(Path(args.map)))
         if args.write_ssp:
-            from .ssp import export_ssp
+            from orchestrator.system.ssp import export_ssp
 
             export_ssp(system, Path(args.write_ssp))
             print(f"wrote {args.write_ssp} (the system with {name} replaced)")
@@ -83,10 +83,10 @@ def _simulate(args) -> int:
 def _emulate(args) -> int:
     from classifiers.daq import DAQSettings
 
-    from .emulate import Perturbation, emulate
-    from .io import check_writable, write_table
-    from .run import check_duration, progress_bar
-    from .scenarios import check_seed, get_scenario
+    from orchestrator.experiments.emulate import Perturbation, emulate
+    from orchestrator.experiments.io import check_writable, write_table
+    from orchestrator.experiments.run import check_duration, progress_bar
+    from orchestrator.experiments.scenarios import check_seed, get_scenario
 
     check_writable(args.out)
     scenario = get_scenario(args.scenario)
@@ -105,7 +105,7 @@ def _emulate(args) -> int:
 
 
 def _twin(args) -> int:
-    from .twin import TwinSettings, follow, run_twin, summary_lines
+    from orchestrator.twin.twin import TwinSettings, follow, run_twin, summary_lines
 
     from fmus.files import check_output_dir
 
@@ -126,12 +126,12 @@ def _twin(args) -> int:
 def _demo(args) -> int:
     import time
 
-    from .cli import main as cli
-    from .emulate import emulate
-    from .io import write_table
-    from .scenarios import get_scenario, library
-    from .system import builtin_fmu_dir
-    from .twin import TwinSettings, run_twin, summary_lines
+    from . import main as cli
+    from orchestrator.experiments.emulate import emulate
+    from orchestrator.experiments.io import write_table
+    from orchestrator.experiments.scenarios import get_scenario, library
+    from orchestrator.system.spec import builtin_fmu_dir
+    from orchestrator.twin.twin import TwinSettings, run_twin, summary_lines
 
     from fmus.files import check_output_dir
 
@@ -169,8 +169,8 @@ def _demo(args) -> int:
 
 
 def _scenarios(args) -> int:
-    from .scenarios import library
-    from .truth import thresholds
+    from orchestrator.experiments.scenarios import library
+    from orchestrator.experiments.truth import thresholds
 
     from fmus.physics import ports
 
@@ -200,8 +200,8 @@ def _scenarios(args) -> int:
 def _dataset(args) -> int:
     from fmus.files import check_output_dir
 
-    from .dataset import DatasetSpec, generate
-    from .scenarios import library
+    from orchestrator.experiments.dataset import DatasetSpec, generate
+    from orchestrator.experiments.scenarios import library
 
     if args.workers is not None and args.scheduler:
         raise InputError("give --workers or --scheduler, not both")

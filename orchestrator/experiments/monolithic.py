@@ -14,7 +14,7 @@ import numpy as np
 from fmus.physics import coupling, drillstring, motor, ports
 from fmus.physics.params import validate
 
-from .master import Result
+from orchestrator.cosim.master import Result
 
 #: Signals the monolithic run can record, as (component, variable) like the FMU outputs.
 MOTOR_SIGNALS = {"i": 0, "flange.w": 1, "flange.phi": 2}

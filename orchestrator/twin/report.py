@@ -13,7 +13,7 @@ import numpy as np
 from classifiers.labels import UNKNOWN, spelled_out
 from fmus.signals import MEASUREMENTS, TIME
 
-from .io import write_json
+from orchestrator.experiments.io import write_json
 
 
 def _pyplot():

@@ -24,7 +24,7 @@ An entry is the vendor's variable name, or a table with ``name`` and optionally:
 ``unit``
     the vendor variable's unit: one of :data:`fmus.physics.units.UNITS` or
     :data:`~fmus.physics.units.DERIVED` (``rpm``, ``deg``, ``mA``...), or a unit the vendor FMU
-    defines with a BaseUnit (resolved as an SSP's units are, :mod:`orchestrator.units`). It must
+    defines with a BaseUnit (resolved as an SSP's units are, :mod:`orchestrator.system.units`). It must
     measure the same quantity as our port and agree with the unit the vendor FMU declares for the
     variable. Omitted: the FMU's declared unit, else our port's.
 ``factor``, ``offset``
@@ -51,8 +51,8 @@ from pathlib import Path
 from fmus.errors import InputError, a_or_an
 from fmus.physics import ports
 
-from .fmu import REAL_TYPES, FmuInfo, load_fmu
-from .master import Connection, Output
+from orchestrator.cosim.fmu import REAL_TYPES, FmuInfo, load_fmu
+from orchestrator.cosim.master import Connection, Output
 from .units import Unit, conversion, fmu_definitions, resolve
 
 log = logging.getLogger(__name__)
@@ -171,7 +171,7 @@ def _unit(unit: str, info: FmuInfo, where: str) -> Unit:
 def _resolve(entry: MapEntry, want_unit: str, want_causality: str, info: FmuInfo, where: str) -> Linear:
     variable = info.variables.get(entry.name)
     if variable is None:
-        from .fmu import _close_names
+        from orchestrator.cosim.fmu import _close_names
 
         raise InputError(f"{where}: {info.path.name} has no variable {entry.name!r}{_close_names(entry.name, info.variables)}")
     if variable.causality != want_causality:

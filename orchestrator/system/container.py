@@ -18,9 +18,9 @@ from pathlib import Path
 from fmus.errors import InputError
 from fmus.signals import INPUTS, MEASUREMENTS
 
-from .fmu import load_fmu
-from .master import Output
-from .system import Input, SystemSpec
+from orchestrator.cosim.fmu import load_fmu
+from orchestrator.cosim.master import Output
+from .spec import Input, SystemSpec
 
 
 def _system_ends(spec: SystemSpec) -> tuple[dict, dict]:
