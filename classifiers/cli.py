@@ -29,8 +29,9 @@ def _positive(text: str) -> float:
     return value
 
 
-def register(subparsers) -> None:
-    """Add the classifier sub-commands to the ``drilltwin`` parser."""
+def register(subparsers, settle_of=None) -> None:
+    """Add the classifier sub-commands to the ``drilltwin`` parser; ``settle_of`` gives a scenario's
+    settling time for a manifest without a settle column (:func:`classifiers.measurements.read_manifest`)."""
     train = subparsers.add_parser(
         "train", help="train the HMM bank on a training-set directory",
         description="Train one Gaussian hidden Markov model per class (hmmlearn) on the windowed surface "
@@ -60,7 +61,7 @@ def register(subparsers) -> None:
                             "posterior temperature and floor are fitted (default: the training runs' out-of-fold scores)")
     train.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
     train.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
-    train.set_defaults(handler=train_command)
+    train.set_defaults(handler=train_command, settle_of=settle_of)
 
     classify = subparsers.add_parser(
         "classify", help="classify a measurement CSV window by window",
@@ -93,7 +94,7 @@ def register(subparsers) -> None:
     evaluate.add_argument("--random-chains", action="store_true",
                           help="record every run through an acquisition chain drawn across the model's DAQ envelope")
     evaluate.add_argument("--json", action="store_true", help="print the report as JSON")
-    evaluate.set_defaults(handler=evaluate_command)
+    evaluate.set_defaults(handler=evaluate_command, settle_of=settle_of)
 
 
 def train_command(args: argparse.Namespace) -> int:
@@ -109,7 +110,7 @@ def train_command(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     envelope = load_envelope(args.daq_envelope)
-    runs = read_manifest(args.data)
+    runs = read_manifest(args.data, args.settle_of)
     check_output_dir(args.out)  # before the training, not after it
     # Each run's start-up transient (its scenario's settle time) is left out, as in evaluation.
     tables = [drop_settle(read_measurements(r.path), r.settle)
@@ -131,7 +132,7 @@ def train_command(args: argparse.Namespace) -> int:
     metadata = {"data": str(args.data.resolve()), "training_runs": _run_list(runs),
                 "daq_envelope_file": str(args.daq_envelope.resolve()) if args.daq_envelope else "shipped"}
     if args.calibration_data is not None:
-        cal = read_manifest(args.calibration_data)
+        cal = read_manifest(args.calibration_data, args.settle_of)
         cal_tables = [drop_settle(read_measurements(r.path), r.settle) for r in cal.itertuples()]
         try:
             windows = bank.calibrate(cal_tables, list(cal["label"]), run_names=[str(r.path) for r in cal.itertuples()])
@@ -213,7 +214,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
     from fmus.files import check_output_dir
 
     bank = HMMBank.load(args.model)
-    runs = read_manifest(args.data)
+    runs = read_manifest(args.data, args.settle_of)
     check_output_dir(args.out)
     unknown = [c for c in args.without if c not in CHANNELS]
     if unknown:

@@ -190,13 +190,16 @@ def _as_bool(value: object, where: str) -> bool:
     raise InputError(f"{where}: label_ok value {value!r} is not true/false")
 
 
-def read_manifest(directory: Path) -> pd.DataFrame:
+def read_manifest(directory: Path, settle_of=None) -> pd.DataFrame:
     """Read a training-set manifest and return its usable runs.
 
     Parameters
     ----------
     directory : Path
         Training-set directory holding ``manifest.csv`` and the run files it names.
+    settle_of : callable, optional
+        Scenario name -> its settling time (s), for a manifest without a ``settle`` column (the
+        drilltwin command passes the scenario library's); without it such runs settle at 0.
 
     Returns
     -------
@@ -204,8 +207,7 @@ def read_manifest(directory: Path) -> pd.DataFrame:
         One row per run with ``status == 'ok'``: the columns of :data:`MANIFEST_COLUMNS`, with
         ``label_ok`` as bool, ``path`` the absolute path of the run's data file and ``settle``
         the start-up time (s) its label leaves out: the manifest's ``settle`` column, or for a set
-        written before it had one, the ``settle`` of the run's scenario file in the scenario library
-        (0 for a scenario the library does not know).  Rows whose status is not ``ok`` are
+        written before it had one, ``settle_of(scenario)``.  Rows whose status is not ``ok`` are
         skipped (and counted in a log message).
 
     Raises
@@ -251,12 +253,6 @@ def read_manifest(directory: Path) -> pd.DataFrame:
             raise InputError(f"{manifest_path} {_row_name(str(manifest_path), i)}: settle {manifest.loc[i, 'settle']!r} "
                              "is not a non-negative number")
     else:
-        runs["settle"] = [_library_settle(str(name)) for name in runs["scenario"]]
+        runs["settle"] = [float(settle_of(str(name))) if settle_of else 0.0 for name in runs["scenario"]]
     return runs.reset_index(drop=True)
 
-
-def _library_settle(scenario: str) -> float:
-    from orchestrator.experiments.scenarios import library
-
-    known = library()
-    return float(known[scenario].settle) if scenario in known else 0.0

@@ -27,6 +27,7 @@ import numpy as np
 from fatigue.geometry import JointGeometry, MeshSettings
 from fatigue.mesh import JointMesh, build_mesh, rotation_permutation, rotation_z90
 from fmus.errors import InputError, SimulationError
+from fmus.physics.cache import cache_root
 
 log = logging.getLogger(__name__)
 
@@ -290,9 +291,8 @@ def cache_key(geometry: JointGeometry, settings: MeshSettings, material: Elastic
 
 
 def default_cache_dir() -> Path:
-    """``$DRILLTWIN_CACHE/fatigue`` or ``~/.cache/drilltwin/fatigue``."""
-    root = os.environ.get("DRILLTWIN_CACHE")
-    return (Path(root) if root else Path.home() / ".cache" / "drilltwin") / "fatigue"
+    """``fatigue`` in drilltwin's cache folder (:func:`fmus.physics.cache.cache_root`)."""
+    return cache_root() / "fatigue"
 
 
 def influence_model(geometry: JointGeometry, settings: MeshSettings, material: Elasticity,

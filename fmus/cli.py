@@ -36,16 +36,6 @@ def _build(args) -> int:
     return 0
 
 
-def _container(args) -> int:
-    from fmus.files import check_output_file
-    from orchestrator.system.container import export_container
-    from orchestrator.system.ssp import load_system
-
-    check_output_file(args.out, (".fmu",))
-    print(export_container(load_system(args.system), Path(args.out)))
-    return 0
-
-
 def _env(args) -> int:
     from fmus.hostenv import describe, host_environment
 
@@ -60,7 +50,8 @@ def _ports(args) -> int:
     return 0
 
 
-def register(subparsers) -> None:
+def register(subparsers):
+    """Add ``drilltwin fmus`` and return its actions, to which the orchestrator adds ``container``."""
     p = subparsers.add_parser(
         "fmus",
         help="build the Motor, FlexibleCoupling and Drillstring FMUs; print their ports",
@@ -80,13 +71,6 @@ def register(subparsers) -> None:
                    help="2.0 (default, pythonfmu) or 3.0 (pythonfmu3: the same physics and ports, no FMU "
                         "state, no status shim)")
     b.set_defaults(handler=_build)
-    c = sub.add_parser("container", help="pack the three FMUs and their connections into one FMU",
-                       description="Write the whole system as one FMI 2.0 co-simulation FMU (fmpy's container "
-                                   "FMU): input supply_voltage [V]; outputs motor_current, axial_acceleration, "
-                                   "rotary_speed, lateral_acceleration. Runs with `fmpy simulate` or any importer.")
-    c.add_argument("--out", required=True, metavar="FILE.fmu", help="FMU to write (replaced atomically)")
-    c.add_argument("--system", metavar="FILE.ssp", help="pack this SSP's system instead of the built-in one")
-    c.set_defaults(handler=_container)
     e = sub.add_parser("env", help="print what a non-Python importer needs to run the FMUs on this machine",
                        description="Print, for this machine's Python, the libpython to preload and the "
                                    "environment variables (LD_PRELOAD, PYTHONHOME, PYTHONPATH) a non-Python "
@@ -98,3 +82,4 @@ def register(subparsers) -> None:
                                    "values and ranges: the port contract a vendor FMU is mapped onto.")
     t.set_defaults(handler=_ports)
     p.set_defaults(handler=lambda args: (p.print_help(), 2)[1])
+    return sub

@@ -26,3 +26,11 @@ class SimulationError(DrillTwinError):
 def a_or_an(word: str) -> str:
     """``word`` with its indefinite article, for messages: "an input", "a parameter"."""
     return f"{'an' if word[:1].lower() in 'aeiou' else 'a'} {word}"
+
+
+def close_names(name: str, names) -> str:
+    """" (did you mean A, B?)" naming up to three of ``names`` close to ``name``, else ""."""
+    import difflib
+
+    near = difflib.get_close_matches(name, list(names), n=3, cutoff=0.5)
+    return f" (did you mean {', '.join(near)}?)" if near else ""

@@ -20,6 +20,8 @@ import os
 import sys
 from pathlib import Path
 
+from .cache import cache_root
+
 try:  # pragma: no cover - exercised by whichever environment runs the tests
     import numba
 
@@ -30,13 +32,6 @@ except ImportError:  # pragma: no cover
 #: The name an FMU's copy of this package carries (fmus.build.bundle_name); "fmus.physics" here.
 _PACKAGE = __name__.rpartition(".")[0]
 BUNDLED = _PACKAGE.startswith("drilltwin_physics_")
-
-
-def cache_root() -> Path:
-    """drilltwin's cache folder: ``$DRILLTWIN_CACHE``, else ``~/.cache/drilltwin`` (the same rule as
-    orchestrator.cosim.fmu.cache_root; repeated here because an FMU carries this package alone)."""
-    root = os.environ.get("DRILLTWIN_CACHE")
-    return Path(root) if root else Path.home() / ".cache" / "drilltwin"
 
 
 def kernel_cache_dir() -> Path:

@@ -27,6 +27,12 @@ COMMAND_MODULES = (
 )
 
 
+def _library_settle(name: str) -> float:
+    from orchestrator.experiments.scenarios import library_settle
+
+    return library_settle(name)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="drilltwin",
@@ -48,7 +54,14 @@ def build_parser() -> argparse.ArgumentParser:
             if exc.name != name:
                 raise
             continue
-        module.register(subparsers)
+        if name == "classifiers.cli":  # a training set written before its manifest had a settle column
+            actions = module.register(subparsers, settle_of=_library_settle)
+        else:
+            actions = module.register(subparsers)
+        if name == "fmus.cli":
+            from .container_cli import register as register_container
+
+            register_container(actions)
     return parser
 
 

@@ -1,5 +1,5 @@
 """FMI 3.0 FMUs in the master: thin adapters over fmpy's FMU3Slave and FMU3Model with the
-interface of the FMI 2.0 :class:`~orchestrator.cosim.master.Slave` and
+interface of the FMI 2.0 :class:`~orchestrator.cosim.slave.Slave` and
 :class:`~orchestrator.cosim.me_slave.MESlave`, so the master, the vendor map and SSP reading take either.
 
 What FMI 3.0 changes, and how it is bridged here:
@@ -23,7 +23,7 @@ import ctypes
 from fmus.errors import InputError
 
 from .fmu import FmuInfo
-from .master import Slave, _hot_library
+from .slave import Slave, hot_library
 from .me_slave import MESlave
 
 #: fmpy's setter and the Python type it takes, per FMI 3.0 variable type.
@@ -113,7 +113,7 @@ class Slave3(_Fmi3, Slave):
         self._instantiate3(FMU3Slave, info.model_description.coSimulation, eventModeUsed=False,
                            earlyReturnAllowed=False)
         self.instantiated = True
-        dll = _hot_library(self.fmu.dll, info)
+        dll = hot_library(self.fmu.dll, info)
         step = dll["fmi3DoStep"]
         # current time, step, noSetFMUStatePriorToCurrentPoint, then the four out-arguments by address
         step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool] + [ctypes.c_void_p] * 4

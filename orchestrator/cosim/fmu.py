@@ -13,16 +13,11 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from fmus.errors import InputError
+from fmus.errors import InputError, close_names
 from fmus.files import file_sha256
+from fmus.physics.cache import cache_root
 
 from .archive import COMPLETE, check_expansion, evict, extract_checked, touch
-
-
-def cache_root() -> Path:
-    """Folder for drilltwin's caches (built FMUs, extracted FMUs, FE results)."""
-    root = os.environ.get("DRILLTWIN_CACHE")
-    return Path(root) if root else Path.home() / ".cache" / "drilltwin"
 
 
 #: The FMI versions an FMU may declare.
@@ -141,15 +136,8 @@ class FmuInfo:
         try:
             return self.variables[name].valueReference
         except KeyError:
-            close = _close_names(name, self.variables)
+            close = close_names(name, self.variables)
             raise InputError(f"{self.path.name}: no variable {name!r}{close}") from None
-
-
-def _close_names(name, names) -> str:
-    import difflib
-
-    near = difflib.get_close_matches(name, list(names), n=3, cutoff=0.5)
-    return f" (did you mean {', '.join(near)}?)" if near else ""
 
 
 def load_fmu(path: Path, prefer: str = "cs") -> FmuInfo:

@@ -1,7 +1,7 @@
 """Model Exchange FMUs in a co-simulation slot: the master integrates them.
 
 Many Modelica tools export Model Exchange only. :class:`MESlave` makes such an FMU look like a
-co-simulation :class:`~orchestrator.cosim.master.Slave`: over each communication step its inputs are
+co-simulation :class:`~orchestrator.cosim.slave.Slave`: over each communication step its inputs are
 held (as a co-simulation slave holds them) and its continuous states advance by fixed-step
 classical RK4 (Hairer, Norsett & Wanner, Solving ODEs I, Sec. II.1) on the FMU's derivatives.
 """
@@ -17,7 +17,7 @@ import numpy as np
 from fmus.errors import InputError, SimulationError
 
 from .fmu import FmuInfo
-from .master import Slave, _instantiate_routed, _Messages
+from .slave import Messages, Slave, instantiate_routed
 
 log = logging.getLogger(__name__)
 
@@ -37,7 +37,7 @@ class MESlave(Slave):
         Instance (component) name.
     info : FmuInfo
         A loaded FMU of kind ``"me"``.
-    messages : _Messages
+    messages : Messages
         The master's log sink.
     max_step : float, optional
         Largest RK4 substep [s]; default: the FMU's DefaultExperiment stepSize, else 1e-4 s.
@@ -54,7 +54,7 @@ class MESlave(Slave):
     #: The library's names of the integrator's hot calls: set time, set states, get derivatives.
     _INTEGRATOR_CALLS = ("fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives")
 
-    def __init__(self, name: str, info: FmuInfo, messages: _Messages, max_step: float | None = None):
+    def __init__(self, name: str, info: FmuInfo, messages: Messages, max_step: float | None = None):
         if info.kind != "me":
             raise InputError(f"{info.path.name}: MESlave needs a model exchange FMU, this one is used as {info.kind}")
         md = info.model_description
@@ -97,7 +97,7 @@ class MESlave(Slave):
             modelIdentifier=self.info.model_description.modelExchange.modelIdentifier,
             instanceName=self.name,
         )
-        self._callbacks, self._environment = _instantiate_routed(self.fmu, self.messages)
+        self._callbacks, self._environment = instantiate_routed(self.fmu, self.messages)
 
     def _update_discrete_states(self) -> tuple:
         """(update needed, terminate, nominals changed, values changed, next event time defined, its time)."""

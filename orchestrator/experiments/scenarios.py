@@ -149,6 +149,12 @@ def library() -> dict:
     return {k: scenarios[k] for k in sorted(scenarios, key=lambda k: order.index(k) if k in order else 99)}
 
 
+def library_settle(name: str) -> float:
+    """The settling time (s) of the library scenario ``name``; 0 for a name the library does not know."""
+    known = library()
+    return float(known[name].settle) if name in known else 0.0
+
+
 def get_scenario(name: str) -> Scenario:
     lib = library()
     if name in lib:

@@ -9,10 +9,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from fmus.build import build_fmus, bundle_name
+from fmus.physics.cache import cache_root
 from fmus.physics import ports
 from fmus.signals import INPUTS, MEASUREMENTS
 
-from orchestrator.cosim.fmu import cache_root, load_fmu
+from orchestrator.cosim.fmu import load_fmu
 from orchestrator.cosim.master import Connection, Master, Output, SolverSettings
 
 @dataclass(frozen=True)

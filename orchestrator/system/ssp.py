@@ -43,12 +43,12 @@ from pathlib import Path, PurePosixPath
 from urllib.parse import unquote
 from xml.etree import ElementTree as ET
 
-from fmus.errors import InputError, a_or_an
+from fmus.errors import InputError, a_or_an, close_names
 from fmus.physics import ports
 from fmus.physics.units import BASE
 from fmus.signals import INPUTS, MEASUREMENTS, Signal
 
-from orchestrator.cosim.fmu import FmuInfo, _close_names, check_archive, extract_once, extraction_cache, file_sha256, load_fmu
+from orchestrator.cosim.fmu import FmuInfo, check_archive, extract_once, extraction_cache, file_sha256, load_fmu
 from orchestrator.cosim.master import Connection, Output, SolverSettings
 from .spec import Input, SystemSpec
 from .units import Unit, conversion, fmu_definitions, resolve
@@ -211,7 +211,7 @@ def _system_signal(name: str, kind: str, what: str) -> Signal:
     """The system input or output (``kind``) ``name``: one of :data:`SYSTEM_SIGNALS`."""
     known = SYSTEM_SIGNALS[kind]
     if name not in known:
-        raise InputError(f"{what} {name!r} is no system {kind} drilltwin knows{_close_names(name, known)} "
+        raise InputError(f"{what} {name!r} is no system {kind} drilltwin knows{close_names(name, known)} "
                          f"(system {kind}s: {', '.join(known)})")
     return known[name]
 
@@ -519,7 +519,7 @@ def _component(el: ET.Element, folder: Path, ssp: Path, ssd_units: dict) -> _Com
         cname, kind = c.get("name"), c.get("kind")
         where = f"{ssp}: {what}, connector {cname!r}"
         if cname not in variables:
-            raise InputError(f"{where}: the FMU {Path(source).name} has no such variable{_close_names(cname, variables)}")
+            raise InputError(f"{where}: the FMU {Path(source).name} has no such variable{close_names(cname, variables)}")
         v = variables[cname]
         if kind in ("input", "output") and v.causality != kind:
             raise InputError(f"{where}: declared {kind} but the FMU's variable is {a_or_an(v.causality)}")
@@ -561,7 +561,7 @@ def _parameter_values(binding_parent: ET.Element, folder: Path, ssp: Path, what:
 def _value(comp: _Component, name: str, tag: str, text: str, unit: str | None, set_units: dict, where: str):
     v = comp.info.variables.get(name)
     if v is None:
-        raise InputError(f"{where}: the FMU has no variable {name!r}{_close_names(name, comp.info.variables)}")
+        raise InputError(f"{where}: the FMU has no variable {name!r}{close_names(name, comp.info.variables)}")
     if not _settable(v):
         raise InputError(f"{where}: {name!r} is a {v.causality} variable; a parameter set cannot give it a value")
     try:
@@ -623,7 +623,7 @@ def _aliases(root: ET.Element, comps: dict, ssp: Path) -> dict:
         comp, name, vendor = a.get("component"), a.get("name"), a.get("vendor")
         where = f"{ssp}: alias {comp}.{name}"
         if comp not in comps:
-            raise InputError(f"{where}: no component {comp!r}{_close_names(comp or '', comps)}")
+            raise InputError(f"{where}: no component {comp!r}{close_names(comp or '', comps)}")
         if not name or vendor not in comps[comp].info.variables:
             raise InputError(f"{where}: {comps[comp].info.path.name} has no variable {vendor!r}")
         try:
@@ -684,10 +684,10 @@ def _connection(c: ET.Element, comps: dict, system: _System, ssp: Path) -> Conne
     comps = {**comps, None: system}
     for elem, conn in ends:
         if elem not in comps:
-            raise InputError(f"{where}: no component {elem!r}{_close_names(elem, [k for k in comps if k])}")
+            raise InputError(f"{where}: no component {elem!r}{close_names(elem, [k for k in comps if k])}")
         if conn not in comps[elem].connectors:
             owner = "the system" if elem is None else f"component {elem!r}"
-            raise InputError(f"{where}: {owner} has no connector {conn!r}{_close_names(conn, comps[elem].connectors)}"
+            raise InputError(f"{where}: {owner} has no connector {conn!r}{close_names(conn, comps[elem].connectors)}"
                              f"{_optional_hint(elem, conn)}")
     kinds = [comps[e].connectors[n][0] for e, n in ends]
     if sorted(kinds) != ["input", "output"] or ends[0][0] is None and ends[1][0] is None:
@@ -788,7 +788,7 @@ def read_ssp(path) -> SystemSpec:
     for pname, tag, text, unit, set_units in _parameter_values(system, folder, path, "system", version):
         comp_name, _, var = pname.partition(".")
         if comp_name not in comps or not var:
-            raise InputError(f"{path}: system parameter {pname!r} names no component{_close_names(comp_name, comps)}")
+            raise InputError(f"{path}: system parameter {pname!r} names no component{close_names(comp_name, comps)}")
         values[comp_name][var] = _value(comps[comp_name], var, tag, text, unit, set_units, f"{path}: system parameter")
     settings, stop = _settings(root)
     return SystemSpec(

@@ -48,7 +48,7 @@ import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from fmus.errors import InputError, a_or_an
+from fmus.errors import InputError, a_or_an, close_names
 from fmus.physics import ports
 
 from orchestrator.cosim.fmu import REAL_TYPES, FmuInfo, load_fmu
@@ -171,9 +171,7 @@ def _unit(unit: str, info: FmuInfo, where: str) -> Unit:
 def _resolve(entry: MapEntry, want_unit: str, want_causality: str, info: FmuInfo, where: str) -> Linear:
     variable = info.variables.get(entry.name)
     if variable is None:
-        from orchestrator.cosim.fmu import _close_names
-
-        raise InputError(f"{where}: {info.path.name} has no variable {entry.name!r}{_close_names(entry.name, info.variables)}")
+        raise InputError(f"{where}: {info.path.name} has no variable {entry.name!r}{close_names(entry.name, info.variables)}")
     if variable.causality != want_causality:
         raise InputError(f"{where}: {info.path.name}'s {entry.name!r} is {a_or_an(variable.causality)}, not a {want_causality}")
     if variable.type not in REAL_TYPES:

@@ -27,15 +27,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from classifiers.labels import UNKNOWN
 from fmus.errors import InputError
+from fmus.files import file_sha256
+from fmus.physics.cache import cache_root
 from fmus.signals import BIT_JOINT_LOADS, TIME
 
-from orchestrator.cosim.fmu import cache_root, file_sha256
 from orchestrator.experiments.io import read_table, write_json, write_table
 
 log = logging.getLogger(__name__)
-
-UNKNOWN = "UNKNOWN"
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ import pytest
 from vibration_synthetic import SEED, synthetic_run
 
 from fmus.errors import InputError
-from orchestrator.experiments.scenarios import library
+from orchestrator.experiments.scenarios import library, library_settle
 
 from classifiers.measurements import drop_settle, read_manifest
 
@@ -32,7 +32,8 @@ def test_manifest_settle_from_column_or_scenario_library(train_dir, tmp_path):
     manifest = manifest.drop(columns="settle")
     manifest.loc[manifest.index[1], "scenario"] = "not-a-scenario"
     manifest.to_csv(old / "manifest.csv", index=False)
-    runs = read_manifest(old)
+    runs = read_manifest(old, library_settle)
+    assert set(read_manifest(old)["settle"]) == {0.0}
     expected = [library()[s].settle if s in library() else 0.0 for s in runs["scenario"]]
     assert list(runs["settle"]) == expected
     assert runs["settle"].iloc[0] == library()["SS-H"].settle == 2.0
@@ -41,4 +42,4 @@ def test_manifest_settle_from_column_or_scenario_library(train_dir, tmp_path):
     manifest.loc[manifest.index[2], "settle"] = "soon"
     manifest.to_csv(old / "manifest.csv", index=False)
     with pytest.raises(InputError, match="line 4: settle 'soon'"):
-        read_manifest(old)
+        read_manifest(old, library_settle)

@@ -182,7 +182,7 @@ def test_failed_run_reports_the_fmu_message_and_frees_instances(system):
 
 def test_fmu_messages_reach_their_own_master_after_another_master_is_gone(system):
     """fmpy's logger proxy forwards every FMU's messages to one process-wide callback, the last
-    registered (orchestrator.cosim.master._route): a message from a live instance must still reach its
+    registered (orchestrator.cosim.slave._route): a message from a live instance must still reach its
     own master once a master registered later is closed and collected (it used to crash)."""
     import gc
 

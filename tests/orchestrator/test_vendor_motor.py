@@ -14,7 +14,7 @@ from fmus.errors import InputError
 from fmus.physics import motor
 from orchestrator.cosim.isolation import needs_isolation, run_isolated
 from orchestrator.cosim.me_slave import MESlave
-from orchestrator.cosim.master import Slave
+from orchestrator.cosim.slave import Slave
 from orchestrator.experiments.run import run_values
 from orchestrator.system.vendor import read_map, replace_component
 

@@ -17,7 +17,7 @@ from fmus.errors import InputError
 from fmus.physics import motor
 from orchestrator.cosim.fmi3 import MESlave3, Slave3
 from orchestrator.cosim.fmu import load_fmu
-from orchestrator.cosim.master import Slave
+from orchestrator.cosim.slave import Slave
 from orchestrator.system.vendor import read_map, replace_component
 
 HERE = Path(__file__).resolve().parent
