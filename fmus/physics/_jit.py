@@ -20,8 +20,6 @@ import os
 import sys
 from pathlib import Path
 
-from .cache import cache_root
-
 try:  # pragma: no cover - exercised by whichever environment runs the tests
     import numba
 
@@ -32,6 +30,14 @@ except ImportError:  # pragma: no cover
 #: The name an FMU's copy of this package carries (fmus.build.bundle_name); "fmus.physics" here.
 _PACKAGE = __name__.rpartition(".")[0]
 BUNDLED = _PACKAGE.startswith("drilltwin_physics_")
+
+
+def cache_root() -> Path:
+    """drilltwin's cache folder, the one definition every package uses (built and extracted FMUs,
+    compiled kernels, FE results, load histories): ``$DRILLTWIN_CACHE``, else ``~/.cache/drilltwin``.
+    Here because an FMU carries this package alone and caches its compiled kernels there too."""
+    root = os.environ.get("DRILLTWIN_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "drilltwin"
 
 
 def kernel_cache_dir() -> Path:

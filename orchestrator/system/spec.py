@@ -9,8 +9,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from fmus.build import build_fmus, bundle_name
-from fmus.physics.cache import cache_root
 from fmus.physics import ports
+from fmus.physics._jit import cache_root
 from fmus.signals import INPUTS, MEASUREMENTS
 
 from orchestrator.cosim.fmu import load_fmu
