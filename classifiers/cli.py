@@ -99,6 +99,19 @@ def register(subparsers, settle_of=None) -> None:
 
 def train_command(args: argparse.Namespace) -> int:
     """Train a bank on ``--data`` and write it to ``--out``."""
+    print(train(args.data, args.out, settle_of=args.settle_of, states=args.states, mix=args.mix,
+                covariance=args.covariance, n_iter=args.iter, restarts=args.restarts, window=args.window,
+                frame=args.frame, daq_copies=args.daq_copies, daq_envelope=args.daq_envelope,
+                calibration_data=args.calibration_data, jobs=args.jobs, seed=args.seed))
+    return 0
+
+
+def train(data: Path, out: Path, *, settle_of=None, states: int = 4, mix: int = 2, covariance: str = "diag",
+          n_iter: int = 50, restarts: int = 3, window: float = DEFAULT_WINDOW_S, frame: float = 0.25,
+          daq_copies: int = 2, daq_envelope: Path | None = None, calibration_data: Path | None = None,
+          jobs: int = 2, seed: int = 0) -> str:
+    """Train a bank on the training set ``data`` (the options of ``drilltwin train``), write it to
+    ``out`` and return the line that says what was trained."""
     from tqdm import tqdm
 
     from classifiers.hmm_bank import HMMBank, RunsTooShort
@@ -109,17 +122,17 @@ def train_command(args: argparse.Namespace) -> int:
     from classifiers.envelope import load_envelope
 
     started = time.perf_counter()
-    envelope = load_envelope(args.daq_envelope)
-    runs = read_manifest(args.data, args.settle_of)
-    check_output_dir(args.out)  # before the training, not after it
+    envelope = load_envelope(daq_envelope)
+    runs = read_manifest(data, settle_of)
+    check_output_dir(out)  # before the training, not after it
     # Each run's start-up transient (its scenario's settle time) is left out, as in evaluation.
     tables = [drop_settle(read_measurements(r.path), r.settle)
               for r in tqdm(list(runs.itertuples()), desc="reading", unit="run", disable=None)]
     names = [f"{r.path} (after its {r.settle:g} s start-up)" if r.settle else str(r.path) for r in runs.itertuples()]
     try:
-        bank = HMMBank(n_states=args.states, n_mix=args.mix, covariance_type=args.covariance, n_iter=args.iter,
-                       n_restarts=args.restarts, window_s=args.window, frame_s=args.frame, daq_copies=args.daq_copies, n_jobs=args.jobs,
-                       random_state=args.seed, envelope=envelope)
+        bank = HMMBank(n_states=states, n_mix=mix, covariance_type=covariance, n_iter=n_iter,
+                       n_restarts=restarts, window_s=window, frame_s=frame, daq_copies=daq_copies, n_jobs=jobs,
+                       random_state=seed, envelope=envelope)
         bank.fit(tables, list(runs["label"]), run_names=names, progress=sys.stderr.isatty())
     except RunsTooShort as exc:
         longest_settle = float(runs["settle"].max())
@@ -129,10 +142,10 @@ def train_command(args: argparse.Namespace) -> int:
         if isinstance(exc, InputError):
             raise
         raise InputError(str(exc)) from exc
-    metadata = {"data": str(args.data.resolve()), "training_runs": _run_list(runs),
-                "daq_envelope_file": str(args.daq_envelope.resolve()) if args.daq_envelope else "shipped"}
-    if args.calibration_data is not None:
-        cal = read_manifest(args.calibration_data, args.settle_of)
+    metadata = {"data": str(data.resolve()), "training_runs": _run_list(runs),
+                "daq_envelope_file": str(daq_envelope.resolve()) if daq_envelope else "shipped"}
+    if calibration_data is not None:
+        cal = read_manifest(calibration_data, settle_of)
         cal_tables = [drop_settle(read_measurements(r.path), r.settle) for r in cal.itertuples()]
         try:
             windows = bank.calibrate(cal_tables, list(cal["label"]), run_names=[str(r.path) for r in cal.itertuples()])
@@ -140,17 +153,16 @@ def train_command(args: argparse.Namespace) -> int:
             if isinstance(exc, InputError):
                 raise
             raise InputError(str(exc)) from exc
-        metadata.update(calibration_data=str(args.calibration_data.resolve()), calibration_runs=_run_list(cal),
+        metadata.update(calibration_data=str(calibration_data.resolve()), calibration_runs=_run_list(cal),
                         calibration_windows=windows)
-    bank.save(args.out, metadata=metadata)
-    plot_training_curves(bank.history_, bank.fit_frames_, args.out / "training_curves.png")
-    print(f"trained {len(bank.classes_)} class models ({', '.join(bank.classes_)}) on {len(runs)} runs "
-          f"in {time.perf_counter() - started:.1f} s; held-out accuracy {bank.heldout_accuracy_:.3f} "
-          f"on {bank.heldout_windows_} windows; posterior temperature {bank.temperature_:.3g}, floor "
-          f"{bank.posterior_floor_:.3g} from "
-          + (f"{metadata['calibration_windows']} calibration windows" if args.calibration_data is not None
-             else "the out-of-fold scores") + f"; model written to {args.out}")
-    return 0
+    bank.save(out, metadata=metadata)
+    plot_training_curves(bank.history_, bank.fit_frames_, out / "training_curves.png")
+    return (f"trained {len(bank.classes_)} class models ({', '.join(bank.classes_)}) on {len(runs)} runs "
+            f"in {time.perf_counter() - started:.1f} s; held-out accuracy {bank.heldout_accuracy_:.3f} "
+            f"on {bank.heldout_windows_} windows; posterior temperature {bank.temperature_:.3g}, floor "
+            f"{bank.posterior_floor_:.3g} from "
+            + (f"{metadata['calibration_windows']} calibration windows" if calibration_data is not None
+               else "the out-of-fold scores") + f"; model written to {out}")
 
 
 def _run_list(runs) -> list[dict]:

@@ -126,15 +126,18 @@ def _twin(args) -> int:
 def _demo(args) -> int:
     import time
 
-    from . import main as cli
+    from classifiers.cli import train
+    from orchestrator.experiments.dataset import DatasetSpec, generate
     from orchestrator.experiments.emulate import emulate
     from orchestrator.experiments.io import write_table
-    from orchestrator.experiments.scenarios import get_scenario, library
+    from orchestrator.experiments.scenarios import get_scenario, library, library_settle
     from orchestrator.system.spec import builtin_fmu_dir
     from orchestrator.twin.twin import TwinSettings, run_twin, summary_lines
 
     from fmus.files import check_output_dir
 
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
     out = check_output_dir(args.out)
     t0 = time.monotonic()
 
@@ -145,16 +148,13 @@ def _demo(args) -> int:
     builtin_fmu_dir()
     step(f"generating the training set: {len(library())} classes x {args.runs_per_class} runs x {args.duration:g} s")
     data = out / "training_set"
-    rc = cli(["dataset", "--out", str(data), "--runs-per-class", str(args.runs_per_class),
-              "--duration", str(args.duration)] + (["--workers", str(args.workers)] if args.workers else []))
-    if rc not in (0, 1):
-        return rc
+    manifest = generate(DatasetSpec(out=str(data.resolve()), classes=tuple(library()),
+                                    runs_per_class=args.runs_per_class, duration=args.duration),
+                        workers=args.workers, progress=sys.stderr.isatty())
+    print(_dataset_summary(manifest, data))
     step("training the HMM bank")
     model = out / "model"
-    rc = cli(["train", "--data", str(data), "--out", str(model), "--window", str(args.window),
-              "--restarts", "2", "--iter", "30", "--daq-copies", "1"])
-    if rc:
-        return rc
+    print(train(data, model, settle_of=library_settle, window=args.window, restarts=2, n_iter=30, daq_copies=1))
     step(f"emulating a measurement of the physical rig in {args.condition}")
     measured, run = emulate(get_scenario(args.condition), seed=1000, duration=args.duration)
     write_table(measured, out / "measurement.csv")
@@ -216,12 +216,16 @@ def _dataset(args) -> int:
                        loads=args.loads, model_variation=args.model_variation, emulate=args.emulate,
                        segments=args.segments, max_shift=args.max_shift, cam_shift=args.cam_shift, fill=args.fill)
     manifest = generate(spec, workers=args.workers, scheduler=args.scheduler, progress=sys.stderr.isatty())
+    print(_dataset_summary(manifest, args.out))
+    return 0 if (manifest["status"] == "ok").all() else 1
+
+
+def _dataset_summary(manifest, out) -> str:
     ok = manifest[manifest["status"] == "ok"]
     bad_labels = ok[~ok["label_ok"].astype(bool)]
-    print(f"{len(ok)} of {len(manifest)} runs ok in {args.out}/manifest.csv; "
-          f"{len(bad_labels)} contradict their scenario by downhole truth"
-          + (f": {', '.join(bad_labels['run_id'])}" if len(bad_labels) else ""))
-    return 0 if len(ok) == len(manifest) else 1
+    return (f"{len(ok)} of {len(manifest)} runs ok in {out}/manifest.csv; "
+            f"{len(bad_labels)} contradict their scenario by downhole truth"
+            + (f": {', '.join(bad_labels['run_id'])}" if len(bad_labels) else ""))
 
 
 def register(subparsers) -> None:
