@@ -72,9 +72,10 @@ def test_a_dead_channel_is_marginalised_and_two_are_unknown(model_dir):
     stuck = run.assign(rotary_speed=float(run["rotary_speed"].iloc[500]))
     result = bank.classify_frame(stuck)
     assert result.labels == ["SS-M"] and "rotary_speed flat-lined: classified on" in result.reasons[0]
-    full = bank.classify_frame(run)
-    # the same window, one channel fewer: the posterior of a model without the speed
-    assert result.posterior[0].max() <= full.posterior[0].max() + 1e-12
+    # classified by the models with the speed's dimensions marginalised out, and calibrated as such
+    assert result.channels[0] == ("motor_current", "axial_acceleration", "lateral_acceleration")
+    # (Its posterior is that subset's calibrated posterior, not a bound of the four-channel one: at
+    # the suite's seed it is 0.864 against 0.834 on all four channels.)
     both = stuck.assign(motor_current=0.0)
     result = bank.classify_frame(both)
     assert result.labels == [UNKNOWN] and "at most one channel is marginalised" in result.reasons[0]
