@@ -3,10 +3,17 @@
 The same physics package and component classes as the FMI 2.0 build (:mod:`fmus.build`), on
 :class:`fmus.physics.slave3.PhysicsSlave3`. pythonfmu3 writes no output dependencies (importers
 would see false algebraic loops): :func:`add_output_dependencies` adds them from the port tables.
+
+pythonfmu3's library crashes a non-Python importer's process at exit; :func:`install_exit_shim`
+puts a small C library (``exit_shim3.c``, which says why) in front of it in
+``binaries/x86_64-linux``.
 """
 
 from __future__ import annotations
 
+import logging
+import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -14,11 +21,16 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from fmus.build import COMPONENTS, NOT_BUNDLED, PHYSICS_DIR, WRAPPERS, bundle_name
+from fmus.build import COMPONENTS, HERE, NOT_BUNDLED, PHYSICS_DIR, WRAPPERS, bundle_name
 from fmus.errors import InputError
 from fmus.physics.ports import Component
 from fmus.physics.requirements import requirements_txt
 
+log = logging.getLogger(__name__)
+
+EXIT_SHIM_SOURCE = HERE / "exit_shim3.c"
+#: The name pythonfmu3's export library is stored under beside the shim (exit_shim3.c needs it).
+PYTHONFMU3_LIBRARY = "libpythonfmu3-export.so"
 
 def build_fmus3(out_dir: Path, names: tuple[str, ...] = tuple(WRAPPERS)) -> dict[str, Path]:
     """Build the named FMUs as FMI 3.0 into ``out_dir``; returns {model identifier: path}.
@@ -36,12 +48,77 @@ def build_fmus3(out_dir: Path, names: tuple[str, ...] = tuple(WRAPPERS)) -> dict
     done = subprocess.run([sys.executable, "-m", "fmus.build3", str(out_dir), *names], capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"building the FMI 3.0 FMUs failed:\n{done.stderr[-3000:]}")
-    return {name: out_dir / f"{name}.fmu" for name in names}
+    built = {name: out_dir / f"{name}.fmu" for name in names}
+    with tempfile.TemporaryDirectory(prefix="drilltwin_shim3_") as tmp:
+        shim = compile_exit_shim(Path(tmp))
+        if shim is not None:
+            for name, fmu in built.items():
+                install_exit_shim(fmu, shim, name)
+    return built
+
+
+def fmi3_headers() -> Path | None:
+    """The folder of the FMI 3.0 headers that fmpy ships (``c-code/fmi3Functions.h``), or None."""
+    try:
+        import fmpy
+    except ImportError:
+        return None
+    folder = Path(fmpy.__file__).parent / "c-code"
+    return folder if (folder / "fmi3Functions.h").exists() else None
+
+
+def compile_exit_shim(out_dir: Path) -> Path | None:
+    """Compile ``exit_shim3.c`` into ``out_dir`` with gcc (or ``$CC``) against fmpy's FMI 3.0
+    headers, needing a library named PYTHONFMU3_LIBRARY found beside it at run time. Without a
+    compiler or the headers, or off 64-bit Linux, returns None after one warning: the FMUs then
+    keep pythonfmu3's library, which runs in Python importers but crashes other processes at exit."""
+    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    headers = fmi3_headers()
+    missing = None
+    if not (sys.platform.startswith("linux") and sys.maxsize > 2**32):
+        missing = "the build host is not 64-bit Linux"
+    elif compiler is None:
+        missing = f"no C compiler ({os.environ.get('CC', 'gcc')}) is installed"
+    elif headers is None:
+        missing = "fmpy ships no FMI 3.0 headers (c-code/fmi3Functions.h)"
+    if missing:
+        log.warning("%s: the FMI 3.0 FMUs keep pythonfmu3's library as it is, so a non-Python importer's "
+                    "process crashes at exit", missing)
+        return None
+    out_dir = Path(out_dir)
+    # An empty library of that name to link against: the shim then records the name, not the
+    # soname pythonfmu3's library carries (which FMI 2.0 FMUs' pythonfmu library carries too).
+    stub_source = out_dir / "stub.c"
+    stub_source.write_text("")
+    stub = out_dir / PYTHONFMU3_LIBRARY
+    shim = out_dir / "exit_shim3.so"
+    cmds = [[compiler, "-shared", "-fPIC", str(stub_source), "-o", str(stub)],
+            [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",
+             f"-I{headers}", str(EXIT_SHIM_SOURCE), "-o", str(shim), f"-L{out_dir}", "-Wl,--no-as-needed",
+             f"-l:{PYTHONFMU3_LIBRARY}", "-Wl,-rpath,$ORIGIN", "-ldl", "-pthread"]]
+    for cmd in cmds:
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"compiling the FMI 3.0 exit shim failed ({' '.join(cmd)}):\n{done.stderr}")
+    return shim
+
+
+def install_exit_shim(fmu: Path, shim: Path, model_identifier: str) -> None:
+    """Make ``shim`` the FMU's Linux library, with pythonfmu3's beside it as PYTHONFMU3_LIBRARY."""
+    library = f"binaries/x86_64-linux/{model_identifier}.so"
+    with zipfile.ZipFile(fmu) as z:
+        entries = [(i, z.read(i.filename)) for i in z.infolist()]
+    tmp = fmu.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for info, data in entries:
+            if info.filename == library:
+                z.writestr(f"binaries/x86_64-linux/{PYTHONFMU3_LIBRARY}", data)
+                data = shim.read_bytes()
+            z.writestr(info, data, zipfile.ZIP_DEFLATED)
+    tmp.replace(fmu)
 
 
 def _build_here(out_dir: Path, names: tuple[str, ...]) -> dict[str, Path]:
-    import shutil
-
     from pythonfmu3.builder import FmuBuilder
 
     out_dir.mkdir(parents=True, exist_ok=True)

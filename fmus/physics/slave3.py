@@ -6,7 +6,8 @@
 ``feedthrough``): the component classes in ``fmus/wrappers`` run unchanged on either, the FMI 3.0
 build importing this class in their place. It offers no FMU state (canGetAndSetFMUState false),
 and pythonfmu3 reports every Python exception, a bad parameter included, as fmi3Fatal (the FMI 2.0
-build's status shim, which makes them fmi2Error, has no FMI 3.0 counterpart).
+build's status shim makes them fmi2Error; the FMI 3.0 build's, ``fmus/exit_shim3.c``, changes no
+status, it only lets a non-Python importer's process exit cleanly).
 """
 
 from __future__ import annotations

@@ -1,12 +1,16 @@
 """FMI 3.0 builds (`fmus build --fmi-version 3.0`, pythonfmu3): the same physics as the FMI 2.0
 build, so the two agree to 1e-9 through fmpy on the same inputs, and through our master on the
-whole system; bad input is reported by the FMU in its log."""
+whole system; bad input is reported by the FMU in its log; a C host runs them and exits cleanly."""
 
 import gc
+import os
+import shutil
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 pytest.importorskip("pythonfmu3")
@@ -134,3 +138,67 @@ def test_cli_refuses_an_unknown_fmi_version(tmp_path, capsys):
     assert main(["fmus", "build", "--fmi-version", "2.1", "--out", str(tmp_path / "x")]) == 2
     assert "--fmi-version '2.1': expected 2.0 or 3.0" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+HOST3_SOURCE = Path(__file__).with_name("fmi3_host.c")
+
+
+@pytest.fixture(scope="module")
+def c_host3(tmp_path_factory):
+    """tests/fmus/fmi3_host.c compiled against the FMI 3.0 headers fmpy ships."""
+    from fmus.build3 import fmi3_headers
+
+    gcc, headers = shutil.which("gcc"), fmi3_headers()
+    if gcc is None or headers is None:
+        pytest.skip("needs gcc and fmpy's FMI 3.0 headers")
+    exe = tmp_path_factory.mktemp("host3") / "fmi3_host"
+    subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", f"-I{headers}", str(HOST3_SOURCE), "-o",
+                    str(exe), "-ldl"], check=True, capture_output=True, text=True)
+    return exe
+
+
+#: name -> (start values, outputs read at 1 s), as test_fmu_portability's C host cases
+C_HOST3_CASES = {
+    "Motor": ({}, ("flange.w", "flange.phi", "i")),
+    "FlexibleCoupling": ({"flange_a.phi": 1.0, "flange_b.phi": 0.2, "flange_a.w": 0.5},
+                         ("flange_b.tau", "shortening")),
+    "Drillstring": ({"top.tau": 0.2}, ("top.w", "bit.contact_force", "platform.a")),
+}
+
+
+@pytest.mark.parametrize("name", ["Motor", "FlexibleCoupling", pytest.param("Drillstring", marks=pytest.mark.slow)])
+def test_c_host_runs_the_fmi3_fmu_twice_unloads_it_and_exits_cleanly(fmi3_fmus, c_host3, tmp_path, name):
+    """A fresh compile cache: pythonfmu3's library alone crashes at exit after numba compiled
+    (status 134, "free(): corrupted unsorted chunks"; see fmus/exit_shim3.c)."""
+    from fmus.hostenv import host_environment
+    from fmus.physics import coupling, motor
+    from fmus.physics.params import validate
+
+    fmu = fmi3_fmus[name]
+    start, read = C_HOST3_CASES[name]
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzipdir = extract(str(fmu), unzipdir=str(tmp_path / name))
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "LD_PRELOAD")}
+    env.update(host_environment().variables, DRILLTWIN_CACHE=str(tmp_path / "cache"))
+    args = [f"{vr[n]}={v!r}" for n, v in start.items()] + [str(vr[n]) for n in read]
+    done = subprocess.run([str(c_host3), unzipdir, md.coSimulation.modelIdentifier, md.instantiationToken, "1.0",
+                           repr(STEP), *args], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, (done.returncode, done.stdout[-2000:], done.stderr[-2000:])
+    assert done.stdout.rstrip().endswith("done"), done.stdout[-2000:]
+    by_vr = {int(k[2:]): float(v) for k, v in (line.split("=") for line in done.stdout.splitlines()
+                                                  if line.startswith("vr"))}
+    got = {n: by_vr[vr[n]] for n in read if vr[n] in by_vr}
+    assert set(got) == set(read), done.stdout[-2000:]
+    if name == "Motor":
+        p = validate(motor.PARAMETERS, {})
+        assert got["flange.w"] == pytest.approx(motor.no_load_speed(p, 12.0), rel=1e-4)
+    elif name == "FlexibleCoupling":
+        c = validate(coupling.PARAMETERS, {})
+        assert got["flange_b.tau"] == pytest.approx(coupling.coupling_torque(0.8, c["k_stop"]) + c["c_t"] * 0.5,
+                                                    rel=1e-12)
+        assert got["shortening"] == pytest.approx(coupling.coupling_shortening(0.8), rel=1e-12)
+    else:
+        r = simulate_fmu(str(fmu), stop_time=1.0, step_size=STEP, output_interval=STEP, start_values=start,
+                         output=list(read))
+        assert got == pytest.approx({n: float(r[n][-1]) for n in read}, rel=1e-6, abs=1e-12)
