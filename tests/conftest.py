@@ -1,6 +1,7 @@
 """Shared fixtures: one seed for every random draw in the tests, printed so a failure can be replayed."""
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -76,3 +77,16 @@ if os.environ.get("DRILLTWIN_TEST_GC_EVERY_TEST"):
     def _collect_after_each_test():
         yield
         gc.collect()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    """Fail the test after which a ``sys.path`` entry holds a NUL byte. Seen once in a full run: an
+    entry overwritten in memory broke a later test inside importlib.metadata ("embedded null
+    byte"); this names the test during which it happened."""
+    yield
+    bad = [p for p in sys.path if "\x00" in p]
+    if bad:
+        sys.path[:] = [p for p in sys.path if "\x00" not in p]
+        pytest.fail(f"sys.path entries overwritten in memory during this test: {[repr(p)[:120] for p in bad]}",
+                    pytrace=False)
