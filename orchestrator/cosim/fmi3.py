@@ -120,7 +120,11 @@ class Slave3(_Fmi3, Slave):
         step.restype = ctypes.c_int
         flags = [ctypes.c_bool() for _ in range(3)]  # event handling needed, terminate, early return
         last_time = ctypes.c_double()
-        out = [ctypes.addressof(x) for x in (*flags, last_time)]
+        # The FMU writes through these addresses on every step: the cells live as long as the
+        # instance (a cell freed after __init__ has its memory reused, and the FMU's write of
+        # fmi3False then lands in whatever object took it).
+        self._step_cells = (*flags, last_time)
+        out = [ctypes.addressof(x) for x in self._step_cells]
         terminate, instance_name = flags[1], name.encode()
 
         def do_step(instance, t, h, no_set_prior_state):
