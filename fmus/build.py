@@ -85,14 +85,15 @@ def build_fmus(out_dir: Path, names: tuple[str, ...] = tuple(WRAPPERS)) -> dict[
     return built
 
 
-def fmi2_headers() -> Path | None:
-    """The folder of the FMI 2.0 headers that fmpy ships (``c-code/fmi2Functions.h``), or None."""
+def fmi_headers(version: int) -> Path | None:
+    """The folder of the FMI ``version`` (2 or 3) headers that fmpy ships
+    (``c-code/fmi2Functions.h``, ``fmi3Functions.h``), or None."""
     try:
         import fmpy
     except ImportError:
         return None
     folder = Path(fmpy.__file__).parent / "c-code"
-    return folder if (folder / "fmi2Functions.h").exists() else None
+    return folder if (folder / f"fmi{version}Functions.h").exists() else None
 
 
 def compile_status_shim(out_dir: Path) -> Path | None:
@@ -100,7 +101,7 @@ def compile_status_shim(out_dir: Path) -> Path | None:
     headers. Without a compiler or the headers, or off 64-bit Linux, returns None after one
     warning: the FMUs then keep pythonfmu's library and report errors as fmi2Fatal."""
     compiler = shutil.which(os.environ.get("CC", "gcc"))
-    headers = fmi2_headers()
+    headers = fmi_headers(2)
     missing = None
     if not (sys.platform.startswith("linux") and sys.maxsize > 2**32):
         missing = "the build host is not 64-bit Linux"

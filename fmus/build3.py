@@ -21,7 +21,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from fmus.build import COMPONENTS, HERE, NOT_BUNDLED, PHYSICS_DIR, WRAPPERS, bundle_name
+from fmus.build import COMPONENTS, HERE, NOT_BUNDLED, PHYSICS_DIR, WRAPPERS, bundle_name, fmi_headers
 from fmus.errors import InputError
 from fmus.physics.ports import Component
 from fmus.physics.requirements import requirements_txt
@@ -57,23 +57,13 @@ def build_fmus3(out_dir: Path, names: tuple[str, ...] = tuple(WRAPPERS)) -> dict
     return built
 
 
-def fmi3_headers() -> Path | None:
-    """The folder of the FMI 3.0 headers that fmpy ships (``c-code/fmi3Functions.h``), or None."""
-    try:
-        import fmpy
-    except ImportError:
-        return None
-    folder = Path(fmpy.__file__).parent / "c-code"
-    return folder if (folder / "fmi3Functions.h").exists() else None
-
-
 def compile_exit_shim(out_dir: Path) -> Path | None:
     """Compile ``exit_shim3.c`` into ``out_dir`` with gcc (or ``$CC``) against fmpy's FMI 3.0
     headers, needing a library named PYTHONFMU3_LIBRARY found beside it at run time. Without a
     compiler or the headers, or off 64-bit Linux, returns None after one warning: the FMUs then
     keep pythonfmu3's library, which runs in Python importers but crashes other processes at exit."""
     compiler = shutil.which(os.environ.get("CC", "gcc"))
-    headers = fmi3_headers()
+    headers = fmi_headers(3)
     missing = None
     if not (sys.platform.startswith("linux") and sys.maxsize > 2**32):
         missing = "the build host is not 64-bit Linux"

@@ -146,9 +146,9 @@ HOST3_SOURCE = Path(__file__).with_name("fmi3_host.c")
 @pytest.fixture(scope="module")
 def c_host3(tmp_path_factory):
     """tests/fmus/fmi3_host.c compiled against the FMI 3.0 headers fmpy ships."""
-    from fmus.build3 import fmi3_headers
+    from fmus.build import fmi_headers
 
-    gcc, headers = shutil.which("gcc"), fmi3_headers()
+    gcc, headers = shutil.which("gcc"), fmi_headers(3)
     if gcc is None or headers is None:
         pytest.skip("needs gcc and fmpy's FMI 3.0 headers")
     exe = tmp_path_factory.mktemp("host3") / "fmi3_host"

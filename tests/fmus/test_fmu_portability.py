@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 
-from fmus.build import fmi2_headers
+from fmus.build import fmi_headers
 from fmus.hostenv import host_environment
 from fmus.physics import coupling, motor
 from fmus.physics.params import validate
@@ -36,7 +36,7 @@ def container_fmu(built_fmus, tmp_path_factory):
 @pytest.fixture(scope="module")
 def c_host(tmp_path_factory):
     """tests/fmus/fmi2_host.c compiled against the FMI 2.0 headers fmpy ships."""
-    gcc, headers = shutil.which("gcc"), fmi2_headers()
+    gcc, headers = shutil.which("gcc"), fmi_headers(2)
     if gcc is None or headers is None:
         pytest.skip("needs gcc and fmpy's FMI 2.0 headers")
     exe = tmp_path_factory.mktemp("host") / "fmi2_host"

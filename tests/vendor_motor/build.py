@@ -24,9 +24,9 @@ MODEL_IDENTIFIER = "VendorMotor"
 
 def fmi_headers() -> Path:
     """The folder of fmi2Functions.h inside the installed fmpy (the one the FMU build uses)."""
-    from fmus.build import fmi2_headers
+    from fmus.build import fmi_headers as fmpy_headers
 
-    folder = fmi2_headers()
+    folder = fmpy_headers(2)
     if folder is None:
         raise FileNotFoundError("the installed fmpy ships no FMI 2.0 headers (c-code/fmi2Functions.h)")
     return folder

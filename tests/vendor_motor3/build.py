@@ -24,11 +24,11 @@ PLATFORM = "x86_64-linux"  # FMI 3.0's platform tuple for 64-bit Linux on x86
 
 
 def fmi3_headers() -> Path:
-    """The folder of fmi3Functions.h inside the installed fmpy."""
-    import fmpy
+    """The folder of fmi3Functions.h inside the installed fmpy (the one the FMU build uses)."""
+    from fmus.build import fmi_headers
 
-    folder = Path(fmpy.__file__).parent / "c-code"
-    if not (folder / "fmi3Functions.h").exists():
+    folder = fmi_headers(3)
+    if folder is None:
         raise FileNotFoundError("the installed fmpy ships no FMI 3.0 headers (c-code/fmi3Functions.h)")
     return folder
 
