@@ -204,13 +204,19 @@ def band_limited(x: np.ndarray, fs: float) -> np.ndarray:
     return y + np.interp(np.arange(m) * (padded / out), np.arange(n), trend)
 
 
-def white_noise_rms(x: np.ndarray, fs: float, frame_s: float = 0.25) -> float:
+def white_noise_rms(x: np.ndarray, fs: float, frame_s: float = 0.25, quantile: float = 0.5) -> float:
     """Rms of the white noise on ``x`` (at ``fs`` Hz, the units of ``x``), read in :data:`NOISE_BAND`.
 
     The periodogram of a 0.25 s Hann-windowed frame is exponentially distributed about the noise's
-    spectral density, whose median is ``ln 2`` of the mean; the median over the band's bins, then
-    over the frames, is robust to spectral lines and intermittent impacts.
+    spectral density, whose median is ``ln 2`` of the mean; the median over the band's bins is
+    robust to spectral lines, and the ``quantile`` over the frames (default their median) to
+    intermittent impacts.  A low quantile reads the recording's quietest stretches, where
+    intermittent signal in the band (backward whirl's impacts ring the lateral channel's top band
+    in most frames) is absent, at the cost of reading white noise low by a factor that depends on
+    the bins per frame: 0.74 at 500 Hz, 0.93 at 10 kHz for the 0.1 quantile.
     """
+    if not 0.0 < quantile < 1.0:
+        raise ValueError(f"quantile must lie in (0, 1), got {quantile!r}")
     n = max(8, int(round(frame_s * fs)))
     n_frames = len(x) // n
     if n_frames == 0:
@@ -223,14 +229,14 @@ def white_noise_rms(x: np.ndarray, fs: float, frame_s: float = 0.25) -> float:
     band = (f >= NOISE_BAND[0] * fs) & (f <= NOISE_BAND[1] * fs)
     if not band.any():
         return float("nan")
-    level = float(np.median(np.median(density[:, band], axis=1))) / np.log(2.0)
+    level = float(np.quantile(np.median(density[:, band], axis=1), quantile)) / np.log(2.0)
     return float(np.sqrt(level * 0.5 * fs))
 
 
-def noise_rms(df: pd.DataFrame) -> np.ndarray:
+def noise_rms(df: pd.DataFrame, quantile: float = 0.5) -> np.ndarray:
     """:func:`white_noise_rms` of every channel of a checked table, shape (n_channels,); NaN if absent."""
     fs = sample_rate(df)
-    return np.array([white_noise_rms(df[c].to_numpy(dtype=float), fs) for c in CHANNELS])
+    return np.array([white_noise_rms(df[c].to_numpy(dtype=float), fs, quantile=quantile) for c in CHANNELS])
 
 
 def frame_features(df: pd.DataFrame, settings: FrameSettings, floor: NoiseFloor,

@@ -88,6 +88,10 @@ CHANNEL_SUBSETS: tuple[tuple[str, ...], ...] = ((),) + tuple((c,) for c in CHANN
 #: A measurement's noise estimate above this many times the largest any training chain gave (and
 #: the envelope's own upper end) is outside the envelope.
 NOISE_MARGIN = 1.5
+#: Quantile over frames of the noise estimate held against the envelope: the recording's quietest
+#: tenth, which the drillstring's own intermittent upper band (backward whirl's lateral impacts)
+#: lifts far less than the median does, so noise a few times the envelope's is not taken for it.
+QUIET_QUANTILE = 0.1
 #: Relative tolerance of the envelope's sample-rate bounds.
 RATE_TOLERANCE = 0.01
 
@@ -273,6 +277,7 @@ def _fit_class(X: np.ndarray, lengths: list[int], sizes: dict, seeds: list[int])
 @dataclass(frozen=True)
 class _Prepared:
     noise: np.ndarray  # white-noise rms per channel
+    quiet: np.ndarray  # the same in the recording's quietest frames (QUIET_QUANTILE)
     frames: np.ndarray  # frame features, shape (n_frames, n_features)
     sanity: np.ndarray  # sanity statistics of every window, shape (n_windows, n_channels, 4)
 
@@ -288,7 +293,7 @@ def _prepare_run(table: pd.DataFrame, name: str, copy_rngs: list, envelope: DAQE
         frames = frame_features(recorded, settings, floor, noise)
         n = settings.samples_per_frame(sample_rate(recorded))
         slices = [slice(s * n, (s + window_frames) * n) for s in window_starts(len(frames), window_frames, hop_frames)]
-        out.append(_Prepared(noise, frames, window_statistics(recorded, slices)))
+        out.append(_Prepared(noise, noise_rms(recorded, QUIET_QUANTILE), frames, window_statistics(recorded, slices)))
     return out
 
 
@@ -571,15 +576,15 @@ class HMMBank:
         labels = [labels[i] for i in groups]
         names = [names[i] if k == 0 else f"{names[i]} (DAQ copy {k})" for i, copies in enumerate(prepared)
                  for k in range(len(copies))]
-        noises = np.array([p.noise for copies in prepared for p in copies])
+        quiet = np.array([p.quiet for copies in prepared for p in copies])
         table_class = np.array([classes.index(label) for label in labels])
         frames = [p.frames for copies in prepared for p in copies]
         window_stats = [p.sanity for copies in prepared for p in copies]
-        # What the noise estimate reads on chains inside the envelope, per class: the drillstring's
-        # own upper band is in it (backward whirl rings the lateral channel up there).  A
-        # measurement above its best class's, by NOISE_MARGIN, is outside the envelope.
+        # What the quiet-frame noise estimate reads on chains inside the envelope, per class: the
+        # drillstring's own upper band is in it (backward whirl rings the lateral channel up there).
+        # A measurement above its best class's, by NOISE_MARGIN, is outside the envelope.
         self.noise_limit_ = NOISE_MARGIN * np.maximum(
-            self.envelope_.max_white_noise(), np.array([np.nanmax(noises[table_class == c], axis=0) for c in range(len(classes))]))
+            self.envelope_.max_white_noise(), np.array([np.nanmax(quiet[table_class == c], axis=0) for c in range(len(classes))]))
         shortest = int(np.argmin([len(f) for f in frames]))
         if len(frames[shortest]) < window_frames:
             raise RunsTooShort(names[shortest], len(frames[shortest]) * self.frame_s, self.window_s)
@@ -860,12 +865,14 @@ class HMMBank:
             raise TooShort(f"{source}: {duration:.4g} s of data is shorter than one {window_frames * self.frame_s:.4g} s window")
         return self._classify_windows(table, windows, noise)
 
-    def acquisition(self, table: pd.DataFrame, noise: np.ndarray | None = None,
-                    best_class: int | None = None) -> tuple[list[dict], list[str]]:
+    def acquisition(self, table: pd.DataFrame, noise: np.ndarray | None = None, best_class: int | None = None,
+                    quiet: np.ndarray | None = None) -> tuple[list[dict], list[str]]:
         """What a checked table's acquisition chain did, estimated from the table, against the envelope.
 
-        The noise estimate is held against what chains inside the envelope give for ``best_class``
-        (index into ``classes_``; default: the most any class gives).
+        The noise estimate of the quietest frames (``quiet``, :data:`QUIET_QUANTILE`; default: from
+        the table) is held against what chains inside the envelope give for ``best_class`` (index
+        into ``classes_``; default: the most any class gives); the figure reported is the median
+        estimate ``noise``, which white noise does not bias.
 
         Returns
         -------
@@ -878,6 +885,7 @@ class HMMBank:
             One line per channel (and for the sample rate) outside the envelope; empty inside it.
         """
         noise = noise_rms(table) if noise is None else noise
+        quiet = noise_rms(table, QUIET_QUANTILE) if quiet is None else quiet
         fs = sample_rate(table)
         envelope_noise = self.envelope_.max_white_noise()
         limit = self.noise_limit_.max(axis=0) if best_class is None else self.noise_limit_[best_class]
@@ -893,7 +901,7 @@ class HMMBank:
             entry = {"channel": channel, "unit": UNITS[channel], "noise_rms": float(noise[j]),
                      "offset": float(x.mean()) if UNITS[channel] == "m/s2" else None,
                      "clipped_share": float(extremes / len(x)) if extremes > 2 and x.max() > x.min() else 0.0}
-            if np.isfinite(noise[j]) and noise[j] > limit[j]:
+            if np.isfinite(quiet[j]) and quiet[j] > limit[j]:
                 entry["outside"] = (f"{channel}: noise {noise[j]:.3g} {UNITS[channel]} rms, {noise[j] / envelope_noise[j]:.3g} x "
                                     f"the envelope's {envelope_noise[j]:.3g} {UNITS[channel]}")
                 outside.append(entry["outside"])
@@ -947,7 +955,8 @@ class HMMBank:
                 for i in members:
                     reasons[i] = "; ".join(filter(None, [reasons[i], note]))
         best_idx = avg_ll.argmax(axis=1)
-        checked = {int(b): self.acquisition(table, noise, int(b)) for b in np.unique(best_idx)}
+        quiet = noise_rms(table, QUIET_QUANTILE)
+        checked = {int(b): self.acquisition(table, noise, int(b), quiet) for b in np.unique(best_idx)}
         acquisition = checked[int(np.bincount(best_idx).argmax())][0]
         for i, b in enumerate(best_idx):
             outside = checked[int(b)][1]

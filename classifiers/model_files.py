@@ -48,7 +48,8 @@ log = logging.getLogger(__name__)
 #: spike statistic on a sample's isolation (version-2 spike limits do not apply).
 #: 4: band-limited features above the envelope's noise floor; the DAQ envelope, its noise limits
 #: and one calibration per channel subset (a channel marginalised out).
-SCHEMA_VERSION = 4
+#: 5: the noise limits are those of the quietest frames' noise estimate (version-4 limits are medians).
+SCHEMA_VERSION = 5
 KIND = "drilltwin.classifiers.HMMBank"
 JSON_NAME = "model.json"
 ARRAYS_NAME = "arrays.npz"
@@ -151,7 +152,8 @@ def load_bank(path: Path) -> HMMBank:
         raise InputError(f"{json_path}: not valid JSON ({exc})") from exc
     _require(isinstance(document, dict) and document.get("kind") == KIND, f"{json_path}: not a drilltwin HMM bank")
     version = document.get("schema_version")
-    _require(version == SCHEMA_VERSION, f"{json_path}: schema version {version!r}, this drilltwin reads {SCHEMA_VERSION}")
+    _require(version == SCHEMA_VERSION, f"{json_path}: schema version {version!r}, this drilltwin reads {SCHEMA_VERSION}"
+             + ("; retrain it with `drilltwin train`" if isinstance(version, int) and version < SCHEMA_VERSION else ""))
     _require(document.get("content_sha256") == _content_hash(document),
              f"{json_path}: content does not match its checksum; the file was modified after training")
     arrays_path = path / str(document.get("arrays_file"))

@@ -53,6 +53,21 @@ def test_white_noise_is_read_from_the_measurement(fs):
     assert white_noise_rms(x, fs) == pytest.approx(0.05, rel=0.1)
 
 
+def test_the_quietest_frames_read_the_noise_under_intermittent_upper_band_signal():
+    # White noise of 0.05 plus a ring at 0.45 of the rate in 70 % of the 0.25 s frames (backward
+    # whirl's impacts in the lateral channel's top band): the median frame reads the ring, the
+    # quietest tenth the noise, low by less than its bias at 500 Hz.
+    fs = 1000.0
+    rng = np.random.default_rng(SEED)
+    t = np.arange(int(20 * fs)) / fs
+    ringing = (rng.random(80) < 0.7).repeat(int(0.25 * fs))
+    x = 0.05 * rng.standard_normal(t.size) + ringing * 0.5 * rng.standard_normal(t.size) * np.sin(2 * np.pi * 450 * t)
+    assert white_noise_rms(x, fs) > 0.15
+    assert 0.7 * 0.05 < white_noise_rms(x, fs, quantile=0.1) < 1.05 * 0.05
+    with pytest.raises(ValueError, match="quantile"):
+        white_noise_rms(x, fs, quantile=1.0)
+
+
 def test_constant_channel_stays_finite():
     features = frame_features(_table(1000.0, 1.0, lambda t: np.zeros_like(t)), FrameSettings(), FLOOR)
     assert np.isfinite(features).all()

@@ -9,7 +9,7 @@ from orchestrator.cli import main
 
 from classifiers.hmm_bank import HMMBank, floor_covariances
 from classifiers.labels import CLASSES, UNKNOWN
-from classifiers.model_files import _content_hash
+from classifiers.model_files import SCHEMA_VERSION, _content_hash
 
 
 @pytest.fixture(scope="module")
@@ -144,6 +144,19 @@ def test_mismatched_features_detected(model_dir, tmp_path):
     (target / "model.json").write_text(json.dumps(document))
     with pytest.raises(InputError, match="retrain the model"):
         HMMBank.load(target)
+
+
+def test_an_older_schema_is_one_line_naming_both_versions_and_the_way_out(capsys, model_dir, tmp_path):
+    target = _copy(model_dir, tmp_path)
+    document = json.loads((target / "model.json").read_text())
+    document["schema_version"] = SCHEMA_VERSION - 1
+    (target / "model.json").write_text(json.dumps(document))
+    run = tmp_path / "m.csv"
+    synthetic_run("NORMAL", SEED + 5, duration=22.0).to_csv(run, index=False)
+    assert main(["classify", "--model", str(target), "--input", str(run)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"schema version {SCHEMA_VERSION - 1}, this drilltwin reads {SCHEMA_VERSION}" in err[0]
+    assert "retrain it with `drilltwin train`" in err[0]
 
 
 def test_pickled_arrays_refused(model_dir, tmp_path):
