@@ -11,7 +11,8 @@ posteriors fitted there as ``--calibration-data`` does) unless ``WORK/model`` ex
 
 * every ``EVAL`` run recorded through ``--chains`` chains drawn at random across the envelope
   (seeds ``[CHAIN_SEED, run, k]``, used nowhere else), one 20 s window each after the 2 s start-up:
-  ten-class accuracy (>= 0.90), mechanism (>= 0.97), ECE (<= 0.05), UNKNOWN share; with four
+  ten-class accuracy (>= 0.90), mechanism (>= 0.97), ECE (<= 0.05) with the 5-95 % spread of its
+  bootstrap over the evaluation runs (30 runs: the ECE is known to a few hundredths), UNKNOWN share; with four
   channels and with the paper's three (no lateral accelerometer);
 * the emulator set through ``evaluate`` (>= 0.94 ten-class);
 * sensor-fault windows flagged on the chain-recorded set (>= 0.95), per kind;
@@ -41,7 +42,7 @@ sys.path[:0] = [str(ROOT)]
 
 from classifiers.calibration import expected_calibration_error  # noqa: E402
 from classifiers.daq import DAQSettings, acquire  # noqa: E402
-from classifiers.evaluation import evaluate_bank  # noqa: E402
+from classifiers.evaluation import ece_spread, evaluate_bank  # noqa: E402
 from classifiers.hmm_bank import HMMBank  # noqa: E402
 from classifiers.labels import UNKNOWN, mechanism_of  # noqa: E402
 from classifiers.measurements import CHANNELS, check_measurements, drop_settle, read_manifest, read_measurements  # noqa: E402
@@ -55,11 +56,14 @@ def _cpu_s() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def _score(bank: HMMBank, tables: list[tuple[str, pd.DataFrame]], absent: tuple[str, ...] = ()) -> dict:
-    true, answer, best, confidence, reasons = [], [], [], [], []
-    for label, table in tables:
+def _score(bank: HMMBank, tables: list[tuple[str, pd.DataFrame, int]], absent: tuple[str, ...] = ()) -> dict:
+    """Figures of the windows of ``(label, table, run)`` triples; ``run`` (the source run) groups the
+    windows the ECE's bootstrap draws together."""
+    true, answer, best, confidence, reasons, runs = [], [], [], [], [], []
+    for label, table, run in tables:
         result = bank.classify_frame(table.assign(**{c: np.nan for c in absent}), hop_s=bank.window_s)
         for i in range(len(result.labels)):
+            runs.append(run)
             true.append(label)
             answer.append(result.labels[i])
             best.append(result.best[i])
@@ -71,6 +75,8 @@ def _score(bank: HMMBank, tables: list[tuple[str, pd.DataFrame]], absent: tuple[
         "accuracy": float(np.mean(answer == true)),
         "mechanism_accuracy": float(np.mean([mechanism_of(a) == mechanism_of(t) for a, t in zip(answer, true)])),
         "ece": expected_calibration_error(np.array(confidence), best == true),
+        # Windows of one run share its physics: the ECE's sampling spread is that of the runs.
+        "ece_bootstrap": ece_spread(np.array(confidence), best == true, np.array(runs), seed=CHAIN_SEED),
         "unknown": float(np.mean(answer == UNKNOWN)),
         "confident_wrong": int(np.sum((answer != UNKNOWN) & (answer != true) & (np.array(confidence) > 0.5))),
         "wrong": sorted({f"{t}->{a}" for t, a in zip(true, answer) if t != a}),
@@ -79,7 +85,9 @@ def _score(bank: HMMBank, tables: list[tuple[str, pd.DataFrame]], absent: tuple[
 
 
 def _print(name: str, s: dict) -> None:
-    print(f"  {name:<44} accuracy {s['accuracy']:.3f}, mechanism {s['mechanism_accuracy']:.3f}, ECE {s['ece']:.3f}, "
+    spread = s["ece_bootstrap"]
+    print(f"  {name:<44} accuracy {s['accuracy']:.3f}, mechanism {s['mechanism_accuracy']:.3f}, ECE {s['ece']:.3f} "
+          f"(run bootstrap 5-95 % {spread['p5']:.3f}-{spread['p95']:.3f}), "
           f"UNKNOWN {s['unknown']:.3f} ({s['windows']} windows)" + (f"; wrong: {', '.join(s['wrong'][:8])}" if s["wrong"] else ""),
           flush=True)
 
@@ -89,12 +97,12 @@ def _ideal(eval_dir: Path) -> list[tuple[str, pd.DataFrame, float, int]]:
     return [(r.label, read_measurements(r.path), float(r.settle), i) for i, r in enumerate(runs.itertuples())]
 
 
-def _recorded(bank: HMMBank, ideal, chains: int) -> list[tuple[str, pd.DataFrame]]:
+def _recorded(bank: HMMBank, ideal, chains: int) -> list[tuple[str, pd.DataFrame, int]]:
     out = []
     for label, table, settle, i in ideal:
         for k in range(chains):
             rng = np.random.default_rng([CHAIN_SEED, i, k])
-            out.append((label, drop_settle(check_measurements(bank.envelope_.record(table, rng)), settle)))
+            out.append((label, drop_settle(check_measurements(bank.envelope_.record(table, rng)), settle), i))
     return out
 
 
@@ -190,7 +198,7 @@ def main() -> int:
     for name, absent in (("four channels", ()), ("three channels (no lateral_acceleration)", ("lateral_acceleration",))):
         figures[name] = _score(bank, recorded, absent)
         _print(name, figures[name])
-    figures["ideal"] = _score(bank, [(label, drop_settle(t, settle)) for label, t, settle, _ in ideal])
+    figures["ideal"] = _score(bank, [(label, drop_settle(t, settle), i) for label, t, settle, i in ideal])
     _print("the same runs as simulated (no chain)", figures["ideal"])
 
     print("out of the envelope: one channel at 10 x the envelope's noise (target: UNKNOWN, channel named):")
@@ -200,7 +208,7 @@ def main() -> int:
             rng = np.random.default_rng([CHAIN_SEED, i, 99, j])
             loud = drop_settle(check_measurements(bank.envelope_.record(table, rng)), _settle)
             sigma = 10 * bank.envelope_.max_white_noise()[j]
-            noisy.append((label, loud.assign(**{channel: loud[channel] + sigma * rng.standard_normal(len(loud))})))
+            noisy.append((label, loud.assign(**{channel: loud[channel] + sigma * rng.standard_normal(len(loud))}), i))
         s = _score(bank, noisy)
         named = float(np.mean([channel in r and "outside the DAQ envelope" in r for r in s["reasons"]]))
         figures[f"outside {channel}"] = {"unknown": s["unknown"], "named": named, "confident_wrong": s["confident_wrong"]}
@@ -210,7 +218,7 @@ def main() -> int:
     print("chains the features were not designed around (independent check):")
     for name, chain in (("noise before the anti-alias filter", _noise_before_filter), ("Chebyshev-I 1 dB anti-alias", _chebyshev),
                         ("quadratic accelerometer nonlinearity, 50 g", _nonlinear), ("1/f current noise", _pink_current)):
-        tables = [(label, drop_settle(check_measurements(chain(t, np.random.default_rng([CHAIN_SEED, i, 7]), bank)), s))
+        tables = [(label, drop_settle(check_measurements(chain(t, np.random.default_rng([CHAIN_SEED, i, 7]), bank)), s), i)
                   for label, t, s, i in ideal]
         figures[name] = _score(bank, tables)
         _print(name, figures[name])
