@@ -20,8 +20,9 @@ LAYERS = {
     "orchestrator.cosim": 2,  # FMU loading and extraction, the master, CS/ME slaves, isolation
     "orchestrator.system": 3,  # the system spec, SSP, units, vendor replacement, container FMU
     "orchestrator.experiments": 4,  # scenarios, truth, runs, datasets, emulator, monolithic reference
-    "orchestrator.twin": 5,  # the twin and its report
-    "orchestrator.cli": 6,  # the drilltwin command
+    "orchestrator.calibration": 5,  # model updating: sensitivity, posterior, the calibration's files
+    "orchestrator.twin": 6,  # the twin and its report
+    "orchestrator.cli": 7,  # the drilltwin command
 }
 
 #: Cycles between modules not yet broken: each a sorted tuple of the modules on it. Any other fails.

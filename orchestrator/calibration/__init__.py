@@ -1,0 +1,1 @@
+"""Model updating: calibrate a system's parameters to a measurement, and the calibration's files."""
