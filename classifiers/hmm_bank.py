@@ -41,18 +41,33 @@ import logging
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 import pandas as pd
-from hmmlearn._emissions import BaseGMMHMM as _BaseGMMHMM
+from hmmlearn.base import BaseHMM
 from hmmlearn.hmm import GMMHMM
+from sklearn.cluster import KMeans
+from sklearn.exceptions import NotFittedError
+from sklearn.utils import check_random_state
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from fmus.errors import InputError
+
+from classifiers import DEFAULT_WINDOW_S, calibration
+from classifiers.bank_state import CHANNEL_SUBSETS, HMM_ARRAYS, FittedBank, SubsetCalibration
+from classifiers.baseline import baseline_proba, fit_baseline, window_summary
+from classifiers.envelope import DAQEnvelope, load_envelope
+from classifiers.features import (FEATURE_CHANNEL, FEATURE_NAMES, FrameSettings, NoiseFloor, frame_features, noise_rms,
+                                  window_starts)
+from classifiers.labels import CLASSES, UNKNOWN, check_label
+from classifiers.measurements import CHANNELS, UNITS, check_measurements, sample_rate
+from classifiers.model_files import load_bank, save_bank
+from classifiers.sanity import SensorLimits, window_statistics
+from classifiers.timeline import Segment, condition_timeline
 
 
 class TooShort(InputError):
@@ -67,23 +82,10 @@ class RunsTooShort(ValueError):
         self.available_s = available_s
         self.window_s = window_s
 
-from classifiers import calibration
-from classifiers.baseline import baseline_proba, fit_baseline, window_summary
-from classifiers import DEFAULT_WINDOW_S
-from classifiers.envelope import DAQEnvelope, load_envelope
-from classifiers.features import (FEATURE_CHANNEL, FEATURE_NAMES, FrameSettings, NoiseFloor, frame_features, noise_rms,
-                                  window_starts)
-from classifiers.labels import CLASSES, UNKNOWN, check_label
-from classifiers.measurements import CHANNELS, UNITS, check_measurements, sample_rate
-from classifiers.sanity import SensorLimits, window_statistics
-from classifiers.timeline import Segment, condition_timeline
 
 log = logging.getLogger(__name__)
 
 COVARIANCE_TYPES = ("spherical", "diag", "full", "tied")
-
-#: Channels that may be absent from a window, marginalised: none, or any one.
-CHANNEL_SUBSETS: tuple[tuple[str, ...], ...] = ((),) + tuple((c,) for c in CHANNELS)
 
 #: A measurement's noise estimate above this many times the largest any training chain gave (and
 #: the envelope's own upper end) is outside the envelope.
@@ -95,15 +97,6 @@ RATE_TOLERANCE = 0.01
 def _kept_features(absent: tuple[str, ...]) -> np.ndarray:
     """Features left when the ``absent`` channels are marginalised out, boolean shape (n_features,)."""
     return ~np.isin(FEATURE_CHANNEL, [CHANNELS.index(c) for c in absent])
-
-
-@dataclass(frozen=True)
-class SubsetCalibration:
-    """Posterior temperature and floor and per-class likelihood thresholds of one channel subset."""
-
-    temperature: float
-    posterior_floor: float
-    ll_threshold: np.ndarray
 
 
 def _log_sum_exp(a: np.ndarray, axis: int) -> np.ndarray:
@@ -126,7 +119,46 @@ class BankGMMHMM(GMMHMM):
     hmmlearn loops over states and calls scipy's ``logsumexp`` about ten times per sequence and
     EM iteration, which was 60-85 % of the training time on 80-frame windows (measured with
     cProfile).  Other covariance types use hmmlearn's code unchanged.
+
+    The initialisation is GMMHMM's k-means start with every random draw from ``random_state``:
+    hmmlearn draws the means of a state whose k-means cluster holds fewer frames than ``n_mix``
+    from numpy's global generator, so training depended on whatever had used it before.
+
+    The methods overridden are hmmlearn's hooks for its model classes (``BaseHMM``), underscored
+    and not covered by its deprecation policy: pyproject.toml bounds hmmlearn to the tested
+    releases and ``tests/test_dependency_range.py`` names the mismatch.
     """
+
+    def _init(self, X, lengths=None):
+        BaseHMM._init(self, X, lengths)  # start probabilities and transitions, from random_state
+        self._init_covar_priors()
+        self._fix_priors_shape()
+        rng = check_random_state(self.random_state)
+        n_states, n_mix, n_features = self.n_components, self.n_mix, self.n_features
+        data_cov = np.atleast_2d(np.cov(X.T)) + self.min_covar * np.eye(n_features)
+        states = KMeans(n_clusters=n_states, random_state=self.random_state, n_init=10)
+        state_of_frame = states.fit_predict(X)
+        centre = states.cluster_centers_.mean(axis=0)
+        means = np.empty((n_states, n_mix, n_features))
+        for s in range(n_states):
+            members = X[state_of_frame == s]
+            if len(members) >= n_mix:
+                mixture = KMeans(n_clusters=n_mix, random_state=self.random_state, n_init=10).fit(members)
+                means[s] = mixture.cluster_centers_
+            else:
+                means[s] = rng.multivariate_normal(centre, data_cov, size=n_mix)
+        if self._needs_init("w", "weights_"):
+            self.weights_ = np.full((n_states, n_mix), 1.0 / n_mix)
+        if self._needs_init("m", "means_"):
+            self.means_ = means
+        if self._needs_init("c", "covars_"):
+            # every component starts at the covariance of all the frames (its diagonal, its mean)
+            start = {"tied": (data_cov, (n_states, n_features, n_features)),
+                     "full": (data_cov, (n_states, n_mix, n_features, n_features)),
+                     "diag": (np.diag(data_cov), (n_states, n_mix, n_features)),
+                     "spherical": (data_cov.mean(), (n_states, n_mix))}
+            value, shape = start[self.covariance_type]
+            self.covars_ = np.broadcast_to(value, shape).copy()
 
     def _log_weighted_densities(self, X: np.ndarray) -> np.ndarray:
         # (n_samples, n_states, n_mix): log w_sm + log N(x | mu_sm, diag(var_sm))
@@ -155,7 +187,7 @@ class BankGMMHMM(GMMHMM):
         if self.covariance_type != "diag":
             return super()._accumulate_sufficient_statistics(stats, X, lattice, post_comp, fwdlattice, bwdlattice)
         # the transition statistics of BaseHMM, then GMMHMM's mixture statistics for all states at once
-        super(_BaseGMMHMM, self)._accumulate_sufficient_statistics(stats, X, lattice, post_comp, fwdlattice, bwdlattice)
+        BaseHMM._accumulate_sufficient_statistics(self, stats, X, lattice, post_comp, fwdlattice, bwdlattice)
         with np.errstate(under="ignore"):
             post_mix = np.exp(_log_normalise(self._log_weighted_densities(X), axis=2))
             post_comp_mix = post_comp[:, :, None] * post_mix
@@ -193,9 +225,6 @@ def _cap_blas_threads() -> None:
     # Worker initialiser: one BLAS thread per process, the processes give the parallelism.
     threadpool_limits(1)
 
-
-#: Fitted arrays of one class model, hmmlearn attribute names without the trailing underscore.
-HMM_ARRAYS = ("startprob", "transmat", "weights", "means", "covars")
 
 #: Smallest mixture weight kept after fitting.
 MIN_MIX_WEIGHT = 1e-10
@@ -241,8 +270,6 @@ def _fit_class(X: np.ndarray, lengths: list[int], sizes: dict, seeds: list[int])
     best, failed = None, []
     prior = covariance_prior(sizes["covariance_type"], sizes["covariance_floor"], X.shape[1], sizes["n_mix"])
     for seed in seeds:
-        # GMMHMM._init falls back on numpy's global RNG for sparse clusters: seed it too.
-        np.random.seed(seed)
         model = BankGMMHMM(
             n_components=sizes["n_states"], n_mix=sizes["n_mix"], covariance_type=sizes["covariance_type"],
             n_iter=sizes["n_iter"], tol=sizes["tol"], random_state=seed, **prior,
@@ -426,6 +453,19 @@ class _Windows:
         return self.frames[s : s + self.window_frames]
 
 
+class _Fitted:
+    """A fitted attribute, scikit-learn's trailing underscore: the field of the bank's fitted state
+    without it (``classes_`` is ``fitted_.classes``); before fitting, :class:`NotFittedError`."""
+
+    def __set_name__(self, owner, name: str):
+        self.field = name[:-1]
+
+    def __get__(self, bank, owner=None):
+        if bank is None:
+            return self
+        return getattr(bank._state(), self.field)
+
+
 class HMMBank:
     """Bank of per-class Gaussian-mixture HMMs over frame features (scikit-learn conventions).
 
@@ -470,6 +510,15 @@ class HMMBank:
         Processes fitting class models in parallel (1: in this process).
     random_state : int
         The one seed every random choice of training derives from.
+
+    Attributes
+    ----------
+    fitted_ : FittedBank
+        Everything :meth:`fit` (or :meth:`load`) gives, saved whole
+        (:class:`classifiers.bank_state.FittedBank`).  Each of its fields reads as a fitted
+        attribute with a trailing underscore (``classes_``, ``history_``, ``calibration_``...).
+    models_ : list of GMMHMM
+        The class models, scoring-ready, in ``classes_`` order.
     """
 
     def __init__(self, n_states: int = 4, n_mix: int = 2, covariance_type: str = "diag", n_iter: int = 50,
@@ -493,6 +542,24 @@ class HMMBank:
         self.n_jobs = n_jobs
         self.random_state = random_state
         self.envelope = envelope
+
+    classes_ = _Fitted()
+    feature_names_ = _Fitted()
+    history_ = _Fitted()
+    converged_ = _Fitted()
+    fit_frames_ = _Fitted()
+    scaler_mean_ = _Fitted()
+    scaler_scale_ = _Fitted()
+    envelope_ = _Fitted()
+    floor_ = _Fitted()
+    noise_limit_ = _Fitted()
+    calibration_ = _Fitted()
+    sensor_limits_ = _Fitted()
+    heldout_accuracy_ = _Fitted()
+    heldout_windows_ = _Fitted()
+    baseline_coef_ = _Fitted()
+    baseline_intercept_ = _Fitted()
+    metadata_ = _Fitted()
 
     PARAMS = ("n_states", "n_mix", "covariance_type", "n_iter", "tol", "n_restarts", "covariance_floor",
               "frame_s", "window_s", "calibration_folds", "unknown_sigma", "mean_dwell_s", "daq_copies", "n_jobs",
@@ -556,15 +623,15 @@ class HMMBank:
         settings = FrameSettings(self.frame_s)
         window_frames = settings.frames(self.window_s)
         split_seq, class_seq, baseline_seq, daq_seq = np.random.SeedSequence(self.random_state).spawn(4)
-        self.envelope_ = self.envelope if self.envelope is not None else load_envelope()
-        self.floor_ = NoiseFloor.of(self.envelope_.max_white_noise(), self.envelope_.min_rate_hz)
+        envelope = self.envelope if self.envelope is not None else load_envelope()
+        floor = NoiseFloor.of(envelope.max_white_noise(), envelope.min_rate_hz)
         tables = [check_measurements(df, names[i]) for i, df in enumerate(runs)]
         hop = max(1, window_frames // 4)
         # Each run and its recorded copies (which stay in its group: a run and its copies share a
         # fold), prepared in parallel: noise estimates, frame features and sanity statistics.
         prepared = self._map(_prepare_run, [
-            (table, names[i], [np.random.default_rng(seq) for seq in copy_seq.spawn(self.daq_copies)], self.envelope_,
-             self.floor_, self.frame_s, window_frames, hop)
+            (table, names[i], [np.random.default_rng(seq) for seq in copy_seq.spawn(self.daq_copies)], envelope,
+             floor, self.frame_s, window_frames, hop)
             for i, (table, copy_seq) in enumerate(zip(tables, daq_seq.spawn(len(runs))))], progress, "features")
         del tables
         groups = [i for i, copies in enumerate(prepared) for _ in copies]
@@ -578,16 +645,14 @@ class HMMBank:
         # What the noise estimate reads on chains inside the envelope, per class: the drillstring's
         # own upper band is in it (backward whirl rings the lateral channel up there).  A
         # measurement above its best class's, by NOISE_MARGIN, is outside the envelope.
-        self.noise_limit_ = NOISE_MARGIN * np.maximum(
-            self.envelope_.max_white_noise(), np.array([np.nanmax(noises[table_class == c], axis=0) for c in range(len(classes))]))
+        noise_limit = NOISE_MARGIN * np.maximum(
+            envelope.max_white_noise(), np.array([np.nanmax(noises[table_class == c], axis=0) for c in range(len(classes))]))
         shortest = int(np.argmin([len(f) for f in frames]))
         if len(frames[shortest]) < window_frames:
             raise RunsTooShort(names[shortest], len(frames[shortest]) * self.frame_s, self.window_s)
         y_idx = np.array([classes.index(label) for label in labels])
         folds = self._folds(y_idx, np.array(groups), classes, np.random.default_rng(split_seq))
         n_folds = int(folds.max()) + 1
-        self.classes_ = classes
-        self.feature_names_ = FEATURE_NAMES
 
         # Part k < n_folds leaves fold k out for calibration; the last part, on every run, is the bank.
         parts = [folds != k for k in range(n_folds)] + [np.ones(len(frames), dtype=bool)]
@@ -622,35 +687,43 @@ class HMMBank:
         oof_ll = oof[()]
 
         last = len(parts) - 1
-        self.scaler_mean_, self.scaler_scale_ = scalers[last]
-        self.models_ = [build_gmmhmm(fitted[(last, c)].arrays, self.covariance_type) for c in classes]
-        self.history_ = {c: fitted[(last, c)].history for c in classes}
-        self.converged_ = {c: fitted[(last, c)].converged for c in classes}
-        self.fit_frames_ = {c: int(sum(len(frames[i]) for i in np.flatnonzero(y_idx == k))) for k, c in enumerate(classes)}
+        mean, scale = scalers[last]
+        converged = {c: fitted[(last, c)].converged for c in classes}
         for c in classes:
-            if not self.converged_[c]:
+            if not converged[c]:
                 log.warning("class %s: EM stopped at n_iter=%d before the gain fell below tol=%g", c, self.n_iter, self.tol)
-        # Kept for diagnostics (not saved with the model).
-        self.oof_avg_ll_, self.oof_y_ = oof_ll, oof_y
-        self.calibration_ = {}
+        calibrations = {}
         for absent, ll in oof.items():
-            temperature, floor = calibration.fit_calibration(ll, oof_y)
-            self.calibration_[absent] = SubsetCalibration(
-                temperature, floor, calibration.likelihood_thresholds(ll, oof_y, self.unknown_sigma))
-        self._marginal_models = {}
-        self.heldout_accuracy_ = float(np.mean(oof_ll.argmax(axis=1) == oof_y))
-        self.heldout_windows_ = int(len(oof_y))
+            temperature, posterior_floor = calibration.fit_calibration(ll, oof_y)
+            calibrations[absent] = SubsetCalibration(
+                temperature, posterior_floor, calibration.likelihood_thresholds(ll, oof_y, self.unknown_sigma))
 
         summaries, summary_y = [], []
         for i, f in enumerate(frames):
-            scaled = self._scale(f)
+            scaled = (f - mean) / scale
             starts = window_starts(len(f), window_frames, hop)
             summaries.extend(window_summary(scaled[s : s + window_frames]) for s in starts)
             summary_y.extend([y_idx[i]] * len(starts))
-        self.sensor_limits_ = SensorLimits.fit(np.concatenate(window_stats))
-        self.heldout_accuracy_by_subset_ = {absent: float(np.mean(ll.argmax(axis=1) == oof_y)) for absent, ll in oof.items()}
-        self.baseline_coef_, self.baseline_intercept_ = fit_baseline(
+        baseline_coef, baseline_intercept = fit_baseline(
             np.array(summaries), np.array(summary_y), len(classes), int(baseline_seq.generate_state(1)[0])
+        )
+        self.fitted_ = FittedBank(
+            classes=classes,
+            feature_names=FEATURE_NAMES,
+            hmm_arrays={c: fitted[(last, c)].arrays for c in classes},
+            history={c: fitted[(last, c)].history for c in classes},
+            converged=converged,
+            fit_frames={c: int(sum(len(frames[i]) for i in np.flatnonzero(y_idx == k))) for k, c in enumerate(classes)},
+            scaler_mean=mean,
+            scaler_scale=scale,
+            envelope=envelope,
+            noise_limit=noise_limit,
+            calibration=calibrations,
+            sensor_limits=SensorLimits.fit(np.concatenate(window_stats)),
+            heldout_accuracy=float(np.mean(oof_ll.argmax(axis=1) == oof_y)),
+            heldout_windows=int(len(oof_y)),
+            baseline_coef=baseline_coef,
+            baseline_intercept=baseline_intercept,
         )
         log.info("out-of-fold accuracy %.3f on %d windows, temperature %.4g nats/frame, posterior floor %.3g",
                  self.heldout_accuracy_, self.heldout_windows_, self.temperature_, self.posterior_floor_)
@@ -693,9 +766,11 @@ class HMMBank:
             y_idx.extend([self.classes_.index(label)] * len(scored.avg_ll))
         if not y_idx:
             raise ValueError("no calibration window")
+        refitted = {}
         for absent, ll in avg_ll.items():
             temperature, floor = calibration.fit_calibration(np.vstack(ll), np.array(y_idx))
-            self.calibration_[absent] = SubsetCalibration(temperature, floor, self.calibration_[absent].ll_threshold)
+            refitted[absent] = SubsetCalibration(temperature, floor, self.calibration_[absent].ll_threshold)
+        self.fitted_ = replace(self.fitted_, calibration=refitted)
         log.info("calibrated on %d windows: temperature %.4g nats/frame, posterior floor %.3g", len(y_idx),
                  self.temperature_, self.posterior_floor_)
         return len(y_idx)
@@ -795,9 +870,14 @@ class HMMBank:
             t0=float(table["time"].iloc[0]), fs=fs,
         )
 
+    def _state(self) -> FittedBank:
+        state = self.__dict__.get("fitted_")
+        if state is None:
+            raise NotFittedError("this HMMBank is not fitted: call fit() or HMMBank.load()")
+        return state
+
     def _check_fitted(self) -> None:
-        if not hasattr(self, "models_"):
-            raise ValueError("this HMMBank is not fitted: call fit() or HMMBank.load()")
+        self._state()
 
     def _window_frames(self, window_s: float | None, hop_s: float | None) -> tuple[int, int]:
         settings = FrameSettings(self.frame_s)
@@ -900,16 +980,26 @@ class HMMBank:
             report.append(entry)
         return report, outside
 
+    @property
+    def models_(self) -> list[GMMHMM]:
+        """The class models, scoring-ready, in ``classes_`` order."""
+        return self._models_for(())
+
     def _models_for(self, absent: tuple[str, ...]) -> list[GMMHMM]:
-        """Class models with the features of the ``absent`` channels marginalised out (cached)."""
-        if not absent:
-            return self.models_
-        cache = self.__dict__.setdefault("_marginal_models", {})
+        """Class models with the features of the ``absent`` channels marginalised out.
+
+        Built once per fitted state's arrays: ``calibrate`` replaces the state but keeps its arrays.
+        """
+        state = self._state()
+        arrays, cache = self.__dict__.get("_models", (None, {}))
+        if arrays is not state.hmm_arrays:
+            cache = {}
+            self._models = (state.hmm_arrays, cache)
         if absent not in cache:
             keep = _kept_features(absent)
-            cache[absent] = [build_gmmhmm(marginal_arrays({n: getattr(m, n + "_") for n in HMM_ARRAYS},
-                                                          self.covariance_type, keep), self.covariance_type)
-                             for m in self.models_]
+            cache[absent] = [build_gmmhmm(marginal_arrays(state.hmm_arrays[c], self.covariance_type, keep)
+                                          if absent else state.hmm_arrays[c], self.covariance_type)
+                             for c in state.classes]
         return cache[absent]
 
     def _classify_windows(self, table: pd.DataFrame, windows: _Windows, noise: np.ndarray) -> Classification:
@@ -999,16 +1089,20 @@ class HMMBank:
         ``metadata`` (JSON-serialisable, for example the training runs) is kept in the sidecar and
         comes back as ``metadata_`` on load.
         """
-        from classifiers.model_files import save_bank
-
-        self._check_fitted()
+        state = self._state()
         if metadata is not None:
-            self.metadata_ = metadata
-        save_bank(self, Path(path), getattr(self, "metadata_", {}))
+            self.fitted_ = state = replace(state, metadata=metadata)
+        save_bank(Path(path), self.get_params(), state)
 
     @classmethod
     def load(cls, path: Path) -> "HMMBank":
         """Read a bank written by :meth:`save`; a tampered or mismatched model raises InputError."""
-        from classifiers.model_files import load_bank
-
-        return load_bank(Path(path))
+        params, state = load_bank(Path(path))
+        try:
+            bank = cls(**params, envelope=state.envelope)
+            bank._check_params()
+            bank.fitted_ = state
+            bank._models_for(())  # hmmlearn checks every class model's arrays
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{path}: inconsistent model ({exc})") from exc
+        return bank

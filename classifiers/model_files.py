@@ -34,9 +34,9 @@ import numpy as np
 from fmus.errors import InputError
 from fmus.files import file_sha256
 
-from classifiers.features import FEATURE_NAMES, NoiseFloor
+from classifiers.bank_state import CHANNEL_SUBSETS, HMM_ARRAYS, FittedBank, SubsetCalibration
 from classifiers.envelope import DAQEnvelope
-from classifiers.hmm_bank import CHANNEL_SUBSETS, HMM_ARRAYS, HMMBank, SubsetCalibration, build_gmmhmm
+from classifiers.features import FEATURE_NAMES
 from classifiers.labels import CLASSES
 from classifiers.measurements import CHANNELS
 from classifiers.sanity import SensorLimits
@@ -70,54 +70,55 @@ def _content_hash(document: dict) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
 
 
-def save_bank(bank: HMMBank, path: Path, metadata: dict | None = None) -> None:
+def save_bank(path: Path, params: dict, state: FittedBank) -> None:
     """Write a fitted bank to directory ``path`` (created if needed, files replaced).
 
     Parameters
     ----------
-    bank : HMMBank
-        Fitted bank.
     path : Path
         Model directory.
-    metadata : dict, optional
-        JSON-serialisable facts to keep with the model (for example the training runs).
+    params : dict
+        The bank's constructor parameters (``HMMBank.get_params()``, JSON-serialisable).
+    state : FittedBank
+        Its fitted state, written whole.
     """
     path.mkdir(parents=True, exist_ok=True)
     arrays = {}
-    for label, model in zip(bank.classes_, bank.models_):
+    for label in state.classes:
         for name in HMM_ARRAYS:
-            arrays[f"{label}.{name}"] = np.asarray(getattr(model, name + "_"), dtype=float)
-        arrays[f"{label}.history"] = np.asarray(bank.history_[label], dtype=float)
-    arrays["baseline.coef"] = bank.baseline_coef_
-    arrays["baseline.intercept"] = bank.baseline_intercept_
+            arrays[f"{label}.{name}"] = np.asarray(state.hmm_arrays[label][name], dtype=float)
+        arrays[f"{label}.history"] = np.asarray(state.history[label], dtype=float)
+    arrays["baseline.coef"] = state.baseline_coef
+    arrays["baseline.intercept"] = state.baseline_intercept
     arrays_path = path / ARRAYS_NAME
     tmp = path / (ARRAYS_NAME + ".tmp.npz")
     np.savez(tmp, **arrays)
     tmp.replace(arrays_path)
-    limits = bank.sensor_limits_
+    limits = state.sensor_limits
+    n_states, n_mix, n_features = state.hmm_arrays[state.classes[0]]["means"].shape
     document = {
         "kind": KIND,
         "schema_version": SCHEMA_VERSION,
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "versions": library_versions(),
-        "params": bank.get_params(),
-        "classes": list(bank.classes_),
+        "params": dict(params),
+        "classes": list(state.classes),
         "channels": list(CHANNELS),
-        "feature_names": list(bank.feature_names_),
-        "hmm_sizes": {"n_states": bank.n_states, "n_mix": bank.n_mix,
-                      "covariance_type": bank.covariance_type, "n_features": len(bank.feature_names_)},
-        "scaler": {"mean": bank.scaler_mean_.tolist(), "scale": bank.scaler_scale_.tolist()},
-        "daq_envelope": bank.envelope_.to_dict(),
-        "noise_floor_variance": bank.floor_.variance.tolist(),
-        "noise_limit": bank.noise_limit_.tolist(),
+        "feature_names": list(state.feature_names),
+        "hmm_sizes": {"n_states": n_states, "n_mix": n_mix, "covariance_type": params["covariance_type"],
+                      "n_features": n_features},
+        "scaler": {"mean": state.scaler_mean.tolist(), "scale": state.scaler_scale.tolist()},
+        "daq_envelope": state.envelope.to_dict(),
+        "noise_floor_variance": state.floor.variance.tolist(),
+        "noise_limit": state.noise_limit.tolist(),
         "calibration": [{"absent": list(absent), "temperature": c.temperature, "posterior_floor": c.posterior_floor,
-                         "ll_threshold": c.ll_threshold.tolist()} for absent, c in bank.calibration_.items()],
+                         "ll_threshold": c.ll_threshold.tolist()} for absent, c in state.calibration.items()],
         "sensor_limits": {"min_std": list(limits.min_std), "max_spike": list(limits.max_spike),
                           "max_clip": list(limits.max_clip), "max_rail": list(limits.max_rail)},
-        "heldout": {"accuracy": bank.heldout_accuracy_, "windows": bank.heldout_windows_},
-        "converged": dict(bank.converged_),
-        "fit_frames": dict(bank.fit_frames_),
-        "metadata": metadata if metadata is not None else {},
+        "heldout": {"accuracy": state.heldout_accuracy, "windows": state.heldout_windows},
+        "converged": dict(state.converged),
+        "fit_frames": dict(state.fit_frames),
+        "metadata": state.metadata,
         "arrays_file": ARRAYS_NAME,
         "arrays_sha256": file_sha256(arrays_path),
     }
@@ -132,8 +133,8 @@ def _require(condition: bool, message: str) -> None:
         raise InputError(message)
 
 
-def load_bank(path: Path) -> HMMBank:
-    """Read a bank written by :func:`save_bank`.
+def load_bank(path: Path) -> tuple[dict, FittedBank]:
+    """Read a bank written by :func:`save_bank`: its constructor parameters and its fitted state.
 
     Raises
     ------
@@ -175,61 +176,58 @@ def load_bank(path: Path) -> HMMBank:
             arrays = {key: npz[key] for key in npz.files}
     except (ValueError, OSError, zipfile.BadZipFile) as exc:
         raise InputError(f"{arrays_path}: cannot be read as a numpy archive ({exc})") from exc
+    n_features, n_classes = len(FEATURE_NAMES), len(classes)
     try:
-        bank = HMMBank(**document["params"], envelope=DAQEnvelope.from_dict(document["daq_envelope"], str(json_path)))
-        bank._check_params()
+        params = dict(document["params"])
         sizes = document["hmm_sizes"]
-        n_features = len(FEATURE_NAMES)
-        _require(sizes["n_features"] == n_features and sizes["covariance_type"] == bank.covariance_type,
+        _require(sizes["n_features"] == n_features and sizes["covariance_type"] == params.get("covariance_type"),
                  f"{json_path}: HMM sizes {sizes} do not match the parameters")
-        models, history = [], {}
+        hmm_arrays = {}
         for label in classes:
             parts = {name: arrays[f"{label}.{name}"] for name in HMM_ARRAYS}
             _require(parts["means"].shape == (sizes["n_states"], sizes["n_mix"], n_features),
                      f"{arrays_path}: {label}.means has shape {parts['means'].shape}, expected "
                      f"{(sizes['n_states'], sizes['n_mix'], n_features)}")
             _require(all(np.isfinite(a).all() for a in parts.values()), f"{arrays_path}: {label} holds non-finite values")
-            models.append(build_gmmhmm(parts, bank.covariance_type))
-            history[label] = arrays[f"{label}.history"]
-        bank.classes_ = classes
-        bank.feature_names_ = FEATURE_NAMES
-        bank.models_ = models
-        bank.history_ = history
-        bank.converged_ = dict(document["converged"])
-        bank.fit_frames_ = {label: int(document["fit_frames"][label]) for label in classes}
-        bank.scaler_mean_ = np.array(document["scaler"]["mean"], dtype=float)
-        bank.scaler_scale_ = np.array(document["scaler"]["scale"], dtype=float)
-        bank.envelope_ = bank.envelope
-        bank.floor_ = NoiseFloor.of(bank.envelope_.max_white_noise(), bank.envelope_.min_rate_hz)
-        _require(np.allclose(bank.floor_.variance, document["noise_floor_variance"], rtol=1e-9),
+            hmm_arrays[label] = parts
+        limits = document["sensor_limits"]
+        state = FittedBank(
+            classes=classes,
+            feature_names=FEATURE_NAMES,
+            hmm_arrays=hmm_arrays,
+            history={label: arrays[f"{label}.history"] for label in classes},
+            converged={label: bool(document["converged"][label]) for label in classes},
+            fit_frames={label: int(document["fit_frames"][label]) for label in classes},
+            scaler_mean=np.array(document["scaler"]["mean"], dtype=float),
+            scaler_scale=np.array(document["scaler"]["scale"], dtype=float),
+            envelope=DAQEnvelope.from_dict(document["daq_envelope"], str(json_path)),
+            noise_limit=np.array(document["noise_limit"], dtype=float),
+            calibration={tuple(c["absent"]): SubsetCalibration(float(c["temperature"]), float(c["posterior_floor"]),
+                                                               np.array(c["ll_threshold"], dtype=float))
+                         for c in document["calibration"]},
+            sensor_limits=SensorLimits(tuple(limits["min_std"]), tuple(limits["max_spike"]), tuple(limits["max_clip"]),
+                                       tuple(limits["max_rail"])),
+            heldout_accuracy=float(document["heldout"]["accuracy"]),
+            heldout_windows=int(document["heldout"]["windows"]),
+            baseline_coef=arrays["baseline.coef"],
+            baseline_intercept=arrays["baseline.intercept"],
+            metadata=document["metadata"],
+        )
+        _require(np.allclose(state.floor.variance, document["noise_floor_variance"], rtol=1e-9),
                  f"{json_path}: the model's noise floor differs from what this drilltwin derives from its envelope; "
                  "retrain the model")
-        bank.noise_limit_ = np.array(document["noise_limit"], dtype=float)
-        bank.calibration_ = {
-            tuple(c["absent"]): SubsetCalibration(float(c["temperature"]), float(c["posterior_floor"]),
-                                                  np.array(c["ll_threshold"], dtype=float))
-            for c in document["calibration"]}
-        _require(set(bank.calibration_) == set(CHANNEL_SUBSETS), f"{json_path}: calibration of channel subsets "
-                 f"{sorted(bank.calibration_)}, expected {list(CHANNEL_SUBSETS)}")
-        limits = document["sensor_limits"]
-        bank.sensor_limits_ = SensorLimits(tuple(limits["min_std"]), tuple(limits["max_spike"]), tuple(limits["max_clip"]),
-                                           tuple(limits["max_rail"]))
-        bank.heldout_accuracy_ = float(document["heldout"]["accuracy"])
-        bank.heldout_windows_ = int(document["heldout"]["windows"])
-        bank.baseline_coef_ = arrays["baseline.coef"]
-        bank.baseline_intercept_ = arrays["baseline.intercept"]
-        bank.metadata_ = document["metadata"]
+        _require(set(state.calibration) == set(CHANNEL_SUBSETS), f"{json_path}: calibration of channel subsets "
+                 f"{sorted(state.calibration)}, expected {list(CHANNEL_SUBSETS)}")
     except KeyError as exc:
         raise InputError(f"{path}: model lacks entry {exc}") from exc
     except (TypeError, ValueError) as exc:
         if isinstance(exc, InputError):
             raise
         raise InputError(f"{path}: inconsistent model ({exc})") from exc
-    n_classes = len(classes)
-    _require(bank.scaler_mean_.shape == (n_features,) and bank.scaler_scale_.shape == (n_features,)
-             and all(c.ll_threshold.shape == (n_classes,) for c in bank.calibration_.values())
-             and bank.floor_.variance.shape == (len(CHANNELS),) and bank.noise_limit_.shape == (n_classes, len(CHANNELS))
-             and bank.baseline_coef_.shape == (n_classes, 2 * n_features)
-             and bank.baseline_intercept_.shape == (n_classes,),
+    _require(state.scaler_mean.shape == (n_features,) and state.scaler_scale.shape == (n_features,)
+             and all(c.ll_threshold.shape == (n_classes,) for c in state.calibration.values())
+             and state.floor.variance.shape == (len(CHANNELS),) and state.noise_limit.shape == (n_classes, len(CHANNELS))
+             and state.baseline_coef.shape == (n_classes, 2 * n_features)
+             and state.baseline_intercept.shape == (n_classes,),
              f"{path}: scaler, thresholds or baseline do not match {n_classes} classes and {n_features} features")
-    return bank
+    return params, state

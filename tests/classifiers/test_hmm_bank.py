@@ -264,7 +264,6 @@ def test_vectorised_gmmhmm_fits_and_scores_as_hmmlearn():
     lengths = [40] * 12
     fitted = []
     for cls in (GMMHMM, BankGMMHMM):
-        np.random.seed(SEED)
         model = cls(n_components=3, n_mix=2, covariance_type="diag", n_iter=8, tol=1e-9, random_state=SEED,
                     **covariance_prior("diag", 1e-2, 6, 2))
         fitted.append(model.fit(X, lengths))
