@@ -20,15 +20,13 @@ LAYERS = {
     "orchestrator.cosim": 2,  # FMU loading and extraction, the master, CS/ME slaves, isolation
     "orchestrator.system": 3,  # the system spec, SSP, units, vendor replacement, container FMU
     "orchestrator.experiments": 4,  # scenarios, truth, runs, datasets, emulator, monolithic reference
-    "orchestrator.twin": 5,  # the twin and its report
-    "orchestrator.cli": 6,  # the drilltwin command
+    "orchestrator.calibration": 5,  # model updating: sensitivity, posterior, the calibration's files
+    "orchestrator.twin": 6,  # the twin and its report
+    "orchestrator.cli": 7,  # the drilltwin command
 }
 
 #: Cycles between modules not yet broken: each a sorted tuple of the modules on it. Any other fails.
 KNOWN_CYCLES = {
-    # HMMBank.save/load hand the fitted state to model_files, which builds an HMMBank attribute by
-    # attribute: broken when the fitted state becomes one dataclass that model_files reads and writes.
-    ("classifiers.hmm_bank", "classifiers.model_files"),
     # The linearisation calls the drillstring's force kernel; the model asks it for its stable step and
     # highest mode: broken when drillstring.py is split into layout, kernels, model and linearisation.
     ("fmus.physics.drillstring", "fmus.physics.modal"),
