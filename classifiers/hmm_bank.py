@@ -946,13 +946,16 @@ class HMMBank:
         return self._classify_windows(table, windows, noise)
 
     def acquisition(self, table: pd.DataFrame, noise: np.ndarray | None = None, best_class: int | None = None,
-                    quiet: np.ndarray | None = None) -> tuple[list[dict], list[str]]:
+                    quiet: np.ndarray | None = None, explained: bool = True) -> tuple[list[dict], list[str]]:
         """What a checked table's acquisition chain did, estimated from the table, against the envelope.
 
         The noise estimate of the quietest frames (``quiet``, :data:`QUIET_QUANTILE`; default: from
         the table) is held against what chains inside the envelope give for ``best_class`` (index
         into ``classes_``; default: the most any class gives); the figure reported is the median
-        estimate ``noise``, which white noise does not bias.
+        estimate ``noise``, which white noise does not bias.  ``explained=False`` (the measurement
+        is unlikely under its best class) holds it against the least any class gives instead: the
+        upper band a class allows for its own signal (backward whirl's lateral impacts) explains
+        nothing in a measurement that class does not explain.
 
         Returns
         -------
@@ -968,7 +971,10 @@ class HMMBank:
         quiet = noise_rms(table, QUIET_QUANTILE) if quiet is None else quiet
         fs = sample_rate(table)
         envelope_noise = self.envelope_.max_white_noise()
-        limit = self.noise_limit_.max(axis=0) if best_class is None else self.noise_limit_[best_class]
+        if not explained:
+            limit = self.noise_limit_.min(axis=0)
+        else:
+            limit = self.noise_limit_.max(axis=0) if best_class is None else self.noise_limit_[best_class]
         report, outside = [], []
         if not self.envelope_.min_rate_hz * (1 - RATE_TOLERANCE) <= fs <= self.envelope_.max_rate_hz * (1 + RATE_TOLERANCE):
             outside.append(f"sample rate {fs:.6g} Hz outside the envelope's {self.envelope_.min_rate_hz:g}-"
@@ -1045,16 +1051,18 @@ class HMMBank:
                 for i in members:
                     reasons[i] = "; ".join(filter(None, [reasons[i], note]))
         best_idx = avg_ll.argmax(axis=1)
+        rows = np.arange(n_windows)
+        below = avg_ll[rows, best_idx] < thresholds[rows, best_idx]
         quiet = noise_rms(table, QUIET_QUANTILE)
-        checked = {int(b): self.acquisition(table, noise, int(b), quiet) for b in np.unique(best_idx)}
-        acquisition = checked[int(np.bincount(best_idx).argmax())][0]
-        for i, b in enumerate(best_idx):
-            outside = checked[int(b)][1]
+        keys = [(int(b), bool(u)) for b, u in zip(best_idx, below)]
+        checked = {key: self.acquisition(table, noise, key[0], quiet, explained=not key[1]) for key in set(keys)}
+        acquisition = checked[max(set(keys), key=keys.count)][0]
+        for i, key in enumerate(keys):
+            outside = checked[key][1]
             if outside:
                 rejected[i] = True
                 reasons[i] = "; ".join(filter(None, [reasons[i], "outside the DAQ envelope: " + "; ".join(outside)]))
-        rows = np.arange(n_windows)
-        unlikely = ~rejected & (avg_ll[rows, best_idx] < thresholds[rows, best_idx])
+        unlikely = ~rejected & below
         labels, best = [], []
         for i, b in enumerate(best_idx):
             best.append(self.classes_[b])

@@ -2,6 +2,7 @@
 
 import json
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from orchestrator.cli import main
 from classifiers.envelope import DEFAULT_ENVELOPE, DAQEnvelope, load_envelope
 from classifiers.hmm_bank import HMMBank, build_gmmhmm, marginal_arrays
 from classifiers.labels import UNKNOWN
-from classifiers.measurements import CHANNELS
+from classifiers.measurements import CHANNELS, check_measurements
 
 
 @pytest.mark.parametrize("covariance_type", ["diag", "full"])
@@ -94,3 +95,26 @@ def test_noise_outside_the_envelope_is_unknown_with_the_channel_and_figure(capsy
     assert figure and float(figure[1]) == pytest.approx(3.0, rel=0.1) and float(figure[2]) == pytest.approx(9.7, rel=0.1)
     lines = [line for line in out.splitlines() if "OUTSIDE THE ENVELOPE" in line]
     assert len(lines) == 1 and lines[0].strip().startswith("axial_acceleration")
+
+
+def test_a_class_allowance_for_its_own_upper_band_explains_no_window_that_class_does_not_explain(model_dir):
+    # Every class but NORMAL allowed a lateral top band 20 times the envelope's noise, as backward
+    # whirl's impacts need: a window with 5 times the envelope's lateral noise is named outside it
+    # when it is unlikely under its best class, whichever that is.
+    bank = HMMBank.load(model_dir)
+    j = CHANNELS.index("lateral_acceleration")
+    envelope_noise = bank.envelope_.max_white_noise()[j]
+    limit = bank.noise_limit_.copy()
+    limit[:, j] = 20 * envelope_noise
+    limit[bank.classes_.index("NORMAL"), j] = 1.5 * envelope_noise
+    bank.fitted_ = replace(bank.fitted_, noise_limit=limit)
+    run = synthetic_run("BB-M", SEED + 63, duration=20.0)
+    run["lateral_acceleration"] += 5 * envelope_noise * np.random.default_rng(SEED).standard_normal(len(run))
+    table = check_measurements(run)
+    best = bank.classes_.index("BB-M")
+    assert bank.acquisition(table, best_class=best)[1] == []
+    outside = bank.acquisition(table, best_class=best, explained=False)[1]
+    assert len(outside) == 1 and outside[0].startswith("lateral_acceleration: noise")
+    result = bank.classify_frame(run)
+    assert result.labels == [UNKNOWN] and result.best[0] != "NORMAL"
+    assert "outside the DAQ envelope: lateral_acceleration: noise" in result.reasons[0]
