@@ -29,9 +29,6 @@ KNOWN_CYCLES = {
     # HMMBank.save/load hand the fitted state to model_files, which builds an HMMBank attribute by
     # attribute: broken when the fitted state becomes one dataclass that model_files reads and writes.
     ("classifiers.hmm_bank", "classifiers.model_files"),
-    # The linearisation calls the drillstring's force kernel; the model asks it for its stable step and
-    # highest mode: broken when drillstring.py is split into layout, kernels, model and linearisation.
-    ("fmus.physics.drillstring", "fmus.physics.modal"),
 }
 
 

@@ -12,53 +12,50 @@ import math
 
 import numpy as np
 
-from . import drillstring as ds
+from .drillstring_kernels import N_U, State, forces, new_work, rotate_quaternion
+from .drillstring_layout import Layout
 
 
-def _forces(model: ds.Drillstring, P, Q):
-    nb = model.n_bodies
-    R = np.empty((nb, 3, 3))
-    F = np.zeros((nb, 3))
-    M = np.zeros((nb, 3))
+def _forces(string: Layout, P, Q, ext):
+    """Forces and moments on every body at rest in the configuration (P, Q), shape (6 nb,)."""
+    nb = len(string.mass)
     zeros = np.zeros((nb, 3))
-    ds._forces(P, zeros, Q, zeros, model.ext, R, F, M, model.mass, model.Jt, model.Jz, model.rA,
-               model.rB, model.Ki, model.Ci, model.Kg, model.Cg, model.cp, model.prm, np.zeros(ds.N_U),
-               model.ext[ds.X_LOBE], model.ext[ds.X_PHI_BIT], np.zeros(6),
-               np.zeros((nb - 1, 6)), np.zeros(10), 1e-5, np.zeros(3))
-    return np.concatenate([F, M], axis=1).ravel()
+    w = new_work(nb)
+    forces(State(P, zeros, Q, zeros, ext, np.zeros((nb, 6))), string, w, np.zeros(N_U))
+    return np.concatenate([w.F, w.M], axis=1).ravel()
 
 
-def linearise(model: ds.Drillstring, eps: float = 1e-7):
-    """Stiffness and mass matrices about the model's current configuration.
+def linearise(string: Layout, state: State, eps: float = 1e-7):
+    """Stiffness and mass matrices of the string laid out as ``string`` about the configuration of ``state``.
 
     Returns
     -------
     K, Mass : ndarray, shape (6 nb, 6 nb)
         Coordinates per body: x, y, z translation [m], then rotation vector in the body frame [rad].
     """
-    nb = model.n_bodies
+    nb = len(string.mass)
     n = 6 * nb
     K = np.zeros((n, n))
     for b in range(nb):
         for c in range(6):
-            Pp, Pm = model.P.copy(), model.P.copy()
-            Qp, Qm = model.Q.copy(), model.Q.copy()
+            Pp, Pm = state.P.copy(), state.P.copy()
+            Qp, Qm = state.Q.copy(), state.Q.copy()
             if c < 3:
                 Pp[b, c] += eps
                 Pm[b, c] -= eps
             else:
                 w = np.zeros(3)
                 w[c - 3] = 1.0
-                ds._rotate_quaternion(Qp, b, w[0], w[1], w[2], eps)
-                ds._rotate_quaternion(Qm, b, w[0], w[1], w[2], -eps)
-            K[:, 6 * b + c] = -(_forces(model, Pp, Qp) - _forces(model, Pm, Qm)) / (2 * eps)
+                rotate_quaternion(Qp, b, w[0], w[1], w[2], eps)
+                rotate_quaternion(Qm, b, w[0], w[1], w[2], -eps)
+            K[:, 6 * b + c] = -(_forces(string, Pp, Qp, state.ext) - _forces(string, Pm, Qm, state.ext)) / (2 * eps)
     K = 0.5 * (K + K.T)
-    diag = np.stack([model.mass, model.mass, model.mass, model.Jt, model.Jt, model.Jz], axis=1)
+    diag = np.stack([string.mass, string.mass, string.mass, string.Jt, string.Jt, string.Jz], axis=1)
     return K, np.diag(diag.ravel())
 
 
-def natural_modes(model: ds.Drillstring):
-    """Natural frequencies [Hz] and mode families of the linearised model.
+def natural_modes(string: Layout, state: State):
+    """Natural frequencies [Hz] and mode families of the string linearised about ``state``.
 
     Returns
     -------
@@ -67,7 +64,7 @@ def natural_modes(model: ds.Drillstring):
         kinetic energy is dominated by axial translation, spin, or lateral motion and tilt.
         ``omega_max`` : highest circular frequency [rad/s].
     """
-    K, M = linearise(model)
+    K, M = linearise(string, state)
     minv = 1.0 / np.sqrt(np.diag(M))
     A = K * minv[:, None] * minv[None, :]
     w2, vec = np.linalg.eigh(A)

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmus.physics import coupling, drillstring, motor, ports
+from fmus.physics import coupling, drillstring, drillstring_kernels, motor, ports
 from fmus.physics.params import validate
 
 from orchestrator.cosim.master import Result
 
 #: Signals the monolithic run can record, as (component, variable) like the FMU outputs.
-MOTOR_SIGNALS = {"i": 0, "flange.w": 1, "flange.phi": 2}
+MOTOR_SIGNALS = {"i": drillstring_kernels.MONO_I, "flange.w": drillstring_kernels.MONO_W,
+                 "flange.phi": drillstring_kernels.MONO_PHI}
 #: The drillstring's outputs are the kernel's output vector, in port order.
 DRILLSTRING_SIGNALS = {p.name: k for k, p in enumerate(ports.DRILLSTRING.outputs)}
 
@@ -33,11 +34,9 @@ def run_monolithic(values: dict, stop_time: float, step_size: float = 1e-3, reco
     mp = validate(motor.PARAMETERS, mv)
     cp = validate(coupling.PARAMETERS, values.get("coupling", {}))
     model = drillstring.Drillstring(values.get("drillstring", {}))
-    mono = np.array([0.0, 0.0, 0.0, v, 0.0])
-    mono_prm = np.zeros(drillstring.N_MONO)
-    mono_prm[[drillstring.M_R, drillstring.M_L, drillstring.M_K, drillstring.M_J, drillstring.M_B,
-              drillstring.M_RATIO, drillstring.M_ETA]] = [mp[k] for k in ("R", "L", "k", "J", "b", "ratio", "eta")]
-    mono_prm[[drillstring.C_CT, drillstring.C_KSTOP]] = [cp["c_t"], cp["k_stop"]]
+    mono = np.zeros(drillstring_kernels.N_MONO_STATE)
+    mono[drillstring_kernels.MONO_V] = v
+    mono_prm = drillstring_kernels.monolithic_parameters(mp, cp)
     n = int(round(stop_time / step_size))
     for comp, var in record:
         if not (comp == "motor" and var in MOTOR_SIGNALS or comp == "drillstring" and var in DRILLSTRING_SIGNALS):

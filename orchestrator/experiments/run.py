@@ -15,7 +15,8 @@ import pandas as pd
 
 from fmus.errors import InputError
 from fmus.physics import ports
-from fmus.physics.drillstring import MAX_SEGMENTS
+from fmus.physics.drillstring_layout import CP_CLEARANCE, MAX_SEGMENTS, PARAMETERS, contact_table
+from fmus.physics.params import validate
 from fmus.signals import BIT_JOINT_LOADS, MEASUREMENTS, TIME, TRUTH, segment_truth
 
 from orchestrator.cosim.isolation import needs_isolation, run_isolated
@@ -124,14 +125,11 @@ def run_values(system: SystemSpec, values: dict, duration: float, settings: Solv
 
 
 def clearances(values: dict, n_segments: int) -> np.ndarray:
-    """Radial clearance at each segment's lower end [m], as the drillstring model assigns it."""
-    from fmus.physics.drillstring import PARAMETERS
-
-    p = {q.name: q.default for q in PARAMETERS}
-    p.update(values.get("drillstring", {}))
-    l = p["length"] / n_segments
-    return np.array([p["rubber_clearance"] if (j + 1) * l <= p["rubber_depth"] else p["wall_clearance"]
-                     for j in range(n_segments)])
+    """Radial clearance at each segment's lower end [m]: the drillstring model's contact table.
+    ``values`` may also hold start values of the drillstring's inputs: only its parameters count."""
+    ds = values.get("drillstring", {})
+    p = validate(PARAMETERS, {q.name: ds[q.name] for q in PARAMETERS if q.name in ds} | {"n_segments": n_segments})
+    return contact_table(p)[:, CP_CLEARANCE]
 
 
 def assess(truth: pd.DataFrame, values: dict, settle: float) -> tuple[dict, str]:

@@ -114,13 +114,13 @@ def monolithic_truth(values: dict, duration: float, settle: float, step_size: fl
     surface : dict of str to ndarray, shape (T,)
         The measurements of :data:`SURFACE_SIGNALS` over the same window.
     """
-    from fmus.physics.drillstring import Drillstring
+    from fmus.physics.drillstring_layout import CP_CLEARANCE, PARAMETERS, contact_table
+    from fmus.physics.params import validate
     from fmus.signals import TRUTH, segment_truth
 
     from .monolithic import run_monolithic
 
-    model = Drillstring(values.get("drillstring", {}))
-    clearance = model.cp[:, 0].copy()
+    clearance = contact_table(validate(PARAMETERS, values.get("drillstring", {})))[:, CP_CLEARANCE]
     wanted = {"bit_speed", "bit_contact_force", "bit_locked"}
     truth_map = {s.name: s.source for s in TRUTH if s.name in wanted}
     truth_map.update({s.name: s.source for s in segment_truth(len(clearance))})

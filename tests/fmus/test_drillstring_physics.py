@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from fmus.physics import modal, rod_theory
-from fmus.physics.drillstring import N_U, OUT, P_RF, Drillstring
+from fmus.physics.drillstring import N_U, OUT, Drillstring
+from fmus.physics.drillstring_layout import P_RF
 
 FREE = dict(top_clamped=1, gravity=0.0, cam_stiffness=0.0, wall_stiffness=0.0, rubber_stiffness=0.0, wob=0.0)
 
@@ -24,7 +25,8 @@ def theory():
 
 @pytest.fixture(scope="module")
 def modes():
-    return {n: modal.natural_modes(Drillstring(dict(FREE, n_segments=n))) for n in (9, 18, 36)}
+    strings = {n: Drillstring(dict(FREE, n_segments=n)) for n in (9, 18, 36)}
+    return {n: modal.natural_modes(d.layout, d.state) for n, d in strings.items()}
 
 
 def test_theory_reduces_to_textbook_values():
@@ -65,8 +67,8 @@ def test_energy_is_conserved_without_damping_friction_and_contact():
                          platform_damping_ratio=0.0, lateral_disturbance=3e-3))
     e_static = Drillstring(dict(d.p, lateral_disturbance=0.0)).energy()
     # a spinning, twisted, bowed and axially moving string
-    d.W[:, 2] = np.linspace(0.0, 2.0, d.n_bodies)
-    d.V[-1, 2] = 0.01
+    d.state.W[:, 2] = np.linspace(0.0, 2.0, d.n_bodies)
+    d.state.V[-1, 2] = 0.01
     d.step(np.zeros(N_U), 0.0)
     e0 = d.energy()
     disturbance = e0 - e_static
@@ -85,24 +87,24 @@ def test_static_equilibrium_axial_forces_match_hand_calculation():
     # Flat base (no ramp torque), start 2 mm off equilibrium, let the damped string settle.
     wob = 20.0
     d = Drillstring(dict(cam_step=0.0, wob=wob, damping_ratio=0.3, platform_damping_ratio=0.5))
-    d.P[:, 2] += 2e-3
-    d.ext[0] += 1e-3  # platform
+    d.state.P[:, 2] += 2e-3
+    d.state.ext[0] += 1e-3  # platform
     for _ in range(3000):
         d.step(np.zeros(N_U), 1e-3)
     tension = d.interface_efforts()[:, 2]
     g = d.p["gravity"]
     # hand calculation: each interface carries the weight below it minus the WOB
-    below = np.cumsum(d.mass[::-1])[::-1][1:]  # mass below interface j (bodies j+1..bit)
+    below = np.cumsum(d.layout.mass[::-1])[::-1][1:]  # mass below interface j (bodies j+1..bit)
     expected = below * g - wob
     print("interface tension [N]", tension.round(3), "hand", expected.round(3))
     assert np.abs(tension - expected).max() < 0.01 * np.abs(expected).max()
     assert d.output("bit.contact_force") == pytest.approx(wob, rel=0.01)
-    assert d.output("bit_joint.Fz") == pytest.approx(d.mass[-1] * g - wob, rel=0.01)
+    assert d.output("bit_joint.Fz") == pytest.approx(d.layout.mass[-1] * g - wob, rel=0.01)
 
 
 def test_internal_step_respects_the_stability_limit():
     d = Drillstring({})
-    assert d.dt_max < 2.0 / modal.natural_modes(d)["omega_max"]
+    assert d.dt_max < 2.0 / modal.natural_modes(d.layout, d.state)["omega_max"]
     assert d.substeps(1e-3) * d.dt_max >= 1e-3
 
 
@@ -136,7 +138,7 @@ def test_creep_under_a_steady_torque_follows_eq1_whatever_the_step():
     for factor in (1.0, 0.5):
         d0 = Drillstring(base)
         d = Drillstring(dict(base, max_step=d0.dt_max * factor))
-        wob, rf = d.p["wob"], d.prm[P_RF]
+        wob, rf = d.p["wob"], d.layout.prm[P_RF]
         tau = 0.5 * wob * rf * d.p["bit_mu_c"]
         for _ in range(3000):
             d.step(np.array([tau, 0.0, 0.0]), 1e-3)
