@@ -77,8 +77,8 @@ def _in_process(fmu, start, read):
 OWN_PHYSICS = {
     "Motor": {"requirements", "motor", "coupling", "contract", "params", "_jit", "slave"},
     "FlexibleCoupling": {"requirements", "coupling", "contract", "params", "_jit", "slave"},
-    "Drillstring": {"requirements", "drillstring", "modal", "coupling", "friction", "contract", "params", "_jit",
-                    "slave"},
+    "Drillstring": {"requirements", "drillstring", "drillstring_layout", "drillstring_kernels", "modal", "motor",
+                    "coupling", "friction", "contract", "params", "_jit", "slave"},
 }
 
 LOADED_MODULES = """
