@@ -168,7 +168,7 @@ class Drillstring:
             prm[P_DT] = h / n_sub  # an internal step that divides h: outputs on the grid t0 + k h
         if mono is None:
             mono = mono_prm = _NO_MONO
-        code = advance(self.state, self.layout, u, n_sub, mono, mono_prm, self.out)
+        code = advance(tuple(self.state), tuple(self.layout), u, n_sub, mono, mono_prm, self.out)
         if h > 0:
             self.time += h
         if code:  # the kernel's energy sums see any non-finite position, velocity or rotation
@@ -195,7 +195,7 @@ class Drillstring:
         """Efforts of all interfaces, shape (n_segments, 6): shear x, shear y, axial (tension +) [N],
         bending x, bending y, torque [N.m] in the upper body's frame; the last row is the bit joint."""
         out = np.zeros((self.n_bodies - 1, 6))
-        interface_loads(self.state, self.layout, out)
+        interface_loads(tuple(self.state), tuple(self.layout), out)
         return out
 
     def output(self, name: str) -> float:

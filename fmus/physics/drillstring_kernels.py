@@ -16,8 +16,12 @@ coupling holder; its axial motion and spin are driven by the flexible coupling t
 (the drillstring's ports ``top.*``); the platform is a mass on its supports, loaded by the
 coupling's axial force.
 
-The kernels take their arrays grouped: the :class:`State` they advance, the string's
-:class:`~.drillstring_layout.Layout` and the :class:`Work` arrays a step fills.
+The kernels take their arrays grouped in three tuples: the :class:`State` they advance, the string's
+:class:`~.drillstring_layout.Layout` and the work arrays of :func:`new_work`, each unpacked in the
+kernel in its fields' order. Plain tuples, not the named ones: numba's dispatcher knows a named
+tuple by its class's name and fields (numba PR #6145), so with the FMU's copy of this package
+loaded in the same process (a co-simulation beside the monolithic reference) every call of the
+other copy's kernels took numba's slow typing path (200 us a call).
 """
 
 from __future__ import annotations
@@ -92,7 +96,8 @@ def monolithic_parameters(motor: dict, coupling: dict) -> np.ndarray:
 
 
 class State(NamedTuple):
-    """What the kernels advance, ``nb`` bodies (the segments top down, then the bit)."""
+    """What the kernels advance, ``nb`` bodies (the segments top down, then the bit); they take it
+    as a plain tuple."""
 
     P: np.ndarray  #: (nb, 3) centre of mass, global [m]
     V: np.ndarray  #: (nb, 3) velocity of the centre of mass, global [m/s]
@@ -102,26 +107,19 @@ class State(NamedTuple):
     FR: np.ndarray  #: (nb, 6) friction force [N] and body-frame moment [N.m] solved at the end of the last step
 
 
-class Work(NamedTuple):
-    """Arrays one force evaluation fills (all of them overwritten before they are read, but ``en``
-    whose tension stays 0 with the top clamped)."""
-
-    R: np.ndarray  #: (nb, 3, 3) rotation matrices body -> global
-    F: np.ndarray  #: (nb, 3) force, global [N]
-    M: np.ndarray  #: (nb, 3) moment, body frame [N.m]
-    A: np.ndarray  #: (nb, 3) acceleration [m/s2]
-    AL: np.ndarray  #: (nb, 3) angular acceleration, body frame [rad/s2]
-    loads: np.ndarray  #: (6,) bit joint efforts (as :func:`interface_loads`)
-    contact: np.ndarray  #: (nb - 1, 6) per contact point: lateral x, y [m], wall force [N], contact point x, y, z [m]
-    en: np.ndarray  #: (N_EN,) the force evaluation's other results (E_*)
-    uu: np.ndarray  #: (N_U,) the coupling inputs at the current internal step
-
-
 @njit
 def new_work(nb):
-    """Zeroed :class:`Work` arrays for ``nb`` bodies."""
-    return Work(np.zeros((nb, 3, 3)), np.zeros((nb, 3)), np.zeros((nb, 3)), np.zeros((nb, 3)), np.zeros((nb, 3)),
-                np.zeros(6), np.zeros((nb - 1, 6)), np.zeros(N_EN), np.zeros(N_U))
+    """The zeroed arrays a step fills, for ``nb`` bodies (``en``'s tension stays 0 with the top
+    clamped; every other entry is written before it is read):
+
+    R (nb, 3, 3) rotation matrices body -> global; F (nb, 3) force, global [N]; M (nb, 3) moment,
+    body frame [N.m]; A (nb, 3) acceleration [m/s2]; AL (nb, 3) angular acceleration, body frame
+    [rad/s2]; loads (6,) the bit joint's efforts (as :func:`interface_loads`); contact (nb - 1, 6)
+    per contact point: lateral x, y [m], wall force [N], contact point x, y, z [m]; en (N_EN,)
+    the force evaluation's other results (E_*); uu (N_U,) the coupling inputs at the internal step.
+    """
+    return (np.zeros((nb, 3, 3)), np.zeros((nb, 3)), np.zeros((nb, 3)), np.zeros((nb, 3)), np.zeros((nb, 3)),
+            np.zeros(6), np.zeros((nb - 1, 6)), np.zeros(N_EN), np.zeros(N_U))
 
 
 # =============================================================================================
@@ -372,9 +370,9 @@ def _friction(s, string, w, h):
     next step. Friction thus enters the velocity update as a trapezoidal rule whose stiff end is
     implicit: stable however steep the regularised law is, and second order where it is smooth.
     """
-    P, V, W, FR = s.P, s.V, s.W, s.FR
-    mass, Jt, Jz, cp, prm = string.mass, string.Jt, string.Jz, string.cp, string.prm
-    R, contact, en, A, AL = w.R, w.contact, w.en, w.A, w.AL
+    P, V, Q, W, ext, FR = s
+    mass, Jt, Jz, rA, rB, Ki, Ci, Kg, Cg, cp, prm = string
+    R, F, M, A, AL, loads, contact, en, uu = w
     nb = mass.shape[0]
     ns = nb - 1
     for b in range(nb):
@@ -468,13 +466,12 @@ def _point_force(b, R, P, px, py, pz, fx, fy, fz, F, M):
 
 @njit  # not inlined: inlining it into advance tripled the cold compile (31 vs 12 s CPU) for no speed
 def forces(s, string, w, u):
-    """All forces on all bodies of the :class:`State` ``s`` with the coupling inputs ``u`` (N_U),
-    into the :class:`Work` ``w``: rotations, forces and moments, the bit joint's loads, the contact
-    points and what :data:`E_TENSION` and the rest name."""
-    P, V, Q, W, ext = s.P, s.V, s.Q, s.W, s.ext
-    mass, Jz, rA, rB, Ki, Ci, Kg, Cg = string.mass, string.Jz, string.rA, string.rB, string.Ki, string.Ci, string.Kg, string.Cg
-    cp, prm = string.cp, string.prm
-    R, F, M, loads, contact_out, energies = w.R, w.F, w.M, w.loads, w.contact, w.en
+    """All forces on all bodies of the state ``s`` with the coupling inputs ``u`` (N_U), into the
+    work arrays ``w``: rotations, forces and moments, the bit joint's loads, the contact points and
+    what :data:`E_TENSION` and the rest name."""
+    P, V, Q, W, ext, FR = s
+    mass, Jt, Jz, rA, rB, Ki, Ci, Kg, Cg, cp, prm = string
+    R, F, M, A, AL, loads, contact_out, energies, uu = w
     lobe, phi_bit = ext[X_LOBE], ext[X_PHI_BIT]
     nb = mass.shape[0]
     ns = nb - 1
@@ -674,7 +671,7 @@ def _linear_coupling(u, uu, ext, W, n, dt, a):
 
 @njit
 def advance(s, string, u, n_sub, mono, mono_prm, out):
-    """Advance the :class:`State` ``s`` of the string laid out as ``string`` by ``n_sub`` internal
+    """Advance the state ``s`` of the string laid out as ``string`` by ``n_sub`` internal
     steps of prm[P_DT] with the inputs ``u`` (N_U), and write the outputs (OUT_NAMES, then the
     contact points') into ``out`` (N_OUT).
 
@@ -684,13 +681,13 @@ def advance(s, string, u, n_sub, mono, mono_prm, out):
 
     Returns 0, or a positive code when the state is no longer finite.
     """
-    P, V, Q, W, ext, FR = s.P, s.V, s.Q, s.W, s.ext, s.FR
-    mass, Jt, Jz, rA, prm = string.mass, string.Jt, string.Jz, string.rA, string.prm
+    P, V, Q, W, ext, FR = s
+    mass, Jt, Jz, rA, rB, Ki, Ci, Kg, Cg, cp, prm = string
     nb = mass.shape[0]
     ns = nb - 1
     dt = prm[P_DT]
     w = new_work(nb)  # AL is read as W + 0 * AL by the first _accelerations: never garbage
-    R, F, M, A, AL, loads, contact, en, uu = w.R, w.F, w.M, w.A, w.AL, w.loads, w.contact, w.en, w.uu
+    R, F, M, A, AL, loads, contact, en, uu = w
     for k in range(N_U):
         uu[k] = u[k]
     monolithic = mono.shape[0] > 0
@@ -804,10 +801,10 @@ def advance(s, string, u, n_sub, mono, mono_prm, out):
 
 @njit
 def interface_loads(s, string, out):
-    """Efforts (force, moment in the upper body's frame) of every interface of the :class:`State`
-    ``s`` into out[j, :6]."""
-    P, V, Q, W = s.P, s.V, s.Q, s.W
-    rA, rB, Ki, Ci = string.rA, string.rB, string.Ki, string.Ci
+    """Efforts (force, moment in the upper body's frame) of every interface of the state ``s``
+    into out[j, :6]."""
+    P, V, Q, W, ext, FR = s
+    mass, Jt, Jz, rA, rB, Ki, Ci, Kg, Cg, cp, prm = string
     nb = P.shape[0]
     R = np.empty((nb, 3, 3))
     F = np.zeros((nb, 3))

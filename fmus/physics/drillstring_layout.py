@@ -104,7 +104,8 @@ MAX_SEGMENTS = 60
 
 class Layout(NamedTuple):
     """What the kernels know of the string, constant through a run (``prm``'s base height and
-    internal step are set by the model). ``nb`` bodies: the segments top down, then the bit."""
+    internal step are set by the model). ``nb`` bodies: the segments top down, then the bit. The
+    kernels take it as a plain tuple (see :mod:`.drillstring_kernels`)."""
 
     mass: np.ndarray  #: (nb,) mass [kg]
     Jt: np.ndarray  #: (nb,) transverse moment of inertia about the centre of mass [kg.m2]

@@ -20,9 +20,9 @@ def _forces(string: Layout, P, Q, ext):
     """Forces and moments on every body at rest in the configuration (P, Q), shape (6 nb,)."""
     nb = len(string.mass)
     zeros = np.zeros((nb, 3))
-    w = new_work(nb)
-    forces(State(P, zeros, Q, zeros, ext, np.zeros((nb, 6))), string, w, np.zeros(N_U))
-    return np.concatenate([w.F, w.M], axis=1).ravel()
+    _, F, M, *_ = work = new_work(nb)
+    forces((P, zeros, Q, zeros, ext, np.zeros((nb, 6))), tuple(string), work, np.zeros(N_U))
+    return np.concatenate([F, M], axis=1).ravel()
 
 
 def linearise(string: Layout, state: State, eps: float = 1e-7):
