@@ -51,7 +51,6 @@ class Drillstring:
         self.layout = layout.build(self.p)
         self.n_bodies = len(self.layout.mass)
         self.segment_length = layout.segment_length(self.p)
-        self.section = layout.section(self.p)
         self.hook_load = layout.hook_load(self.p, self.layout.mass)
         self.state, _ = self.static_state()
         self.dt_stable = self.stability_step()
@@ -149,7 +148,9 @@ class Drillstring:
 
     def step(self, u, h: float, mono=None, mono_prm=None) -> None:
         """Advance by ``h`` [s] with the coupling inputs ``u`` (see N_U: torque, shortening, its rate
-        and the coupling's linearisation; the first three alone hold the torque over the step).
+        and the coupling's linearisation; the first three alone hold the torque over the step), or
+        in the monolithic mode with the motor's state ``mono`` (N_MONO_STATE, advanced in place)
+        and ``mono_prm`` (:func:`~.drillstring_kernels.monolithic_parameters`) in place of ``u``.
 
         Raises
         ------

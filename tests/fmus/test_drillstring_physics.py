@@ -151,3 +151,23 @@ def test_creep_under_a_steady_torque_follows_eq1_whatever_the_step():
     print(f"creep speed {creep} rad/s at dt and dt/2, Eq. 1: {expected:.6g} rad/s")
     assert creep[0] == pytest.approx(expected, rel=0.01)
     assert creep[1] == pytest.approx(expected, rel=0.01)
+
+
+def test_the_kernels_unpack_state_and_layout_in_their_fields_order():
+    """The kernels take State and Layout as plain tuples and unpack them by position: a field added
+    or moved in either named tuple must be moved in every kernel too."""
+    import ast
+    import inspect
+
+    from fmus.physics import drillstring_kernels
+    from fmus.physics.drillstring_kernels import State
+    from fmus.physics.drillstring_layout import Layout
+
+    fields = {"s": State._fields, "string": Layout._fields}
+    seen = {"s": 0, "string": 0}
+    for node in ast.walk(ast.parse(inspect.getsource(drillstring_kernels))):
+        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Name) and node.value.id in fields:
+            names = tuple(elt.id for elt in node.targets[0].elts)
+            assert names == fields[node.value.id], (node.lineno, names)
+            seen[node.value.id] += 1
+    assert seen["s"] >= 4 and seen["string"] >= 4, seen

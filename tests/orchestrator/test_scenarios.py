@@ -3,6 +3,7 @@ is labelled as its own class from downhole truth; the threshold bands are ordere
 
 import tomllib
 
+import numpy as np
 import pytest
 
 from orchestrator.experiments.scenarios import library
@@ -68,3 +69,16 @@ def test_short_run_is_labelled_as_its_class(name):
     metrics, surface = monolithic_truth(scenario.sample(0), 6.0, scenario.settle)
     assert metrics["label"] == name, metrics
     assert set(surface) == {"motor_current", "axial_acceleration", "rotary_speed", "lateral_acceleration"}
+
+
+def test_truth_clearances_are_the_models_contact_table():
+    """The rubber-skinned holder's clearance down to rubber_depth, the wall's below, as the model's own
+    table; start values of the drillstring's inputs beside its parameters are not parameters."""
+    from fmus.physics.drillstring import Drillstring
+    from fmus.physics.drillstring_layout import CP_CLEARANCE
+    from orchestrator.experiments.run import clearances
+
+    params = {"rubber_depth": 0.5, "wall_clearance": 0.01, "n_segments": 9}  # lower ends every 0.2 m
+    c = clearances({"drillstring": dict(params, **{"top.tau": 0.2})}, 9)
+    assert c.tolist() == [0.004, 0.004] + [0.01] * 7
+    assert np.array_equal(c, Drillstring(params).layout.cp[:, CP_CLEARANCE])
