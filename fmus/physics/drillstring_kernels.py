@@ -21,7 +21,7 @@ The kernels take their arrays grouped in three tuples: the :class:`State` they a
 kernel in its fields' order. Plain tuples, not the named ones: numba's dispatcher knows a named
 tuple by its class's name and fields (numba PR #6145), so with the FMU's copy of this package
 loaded in the same process (a co-simulation beside the monolithic reference) every call of the
-other copy's kernels took numba's slow typing path (200 us a call).
+other copy's kernels took numba's slow typing path (about 200 us a call).
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ X_ZP, X_VP, X_PHI_TOP, X_PHI_BIT, X_LOBE, X_DRIVE_W_LAST, X_DRIVE_SEEN, N_EXTRA 
 #: The inputs of a held coupling (torque, shortening, its rate): Drillstring.step pads the rest with 0.
 N_U_HELD = 3
 
-# --- what the force evaluation reports besides the forces (Work.en) -----------------------------
+# --- what the force evaluation reports besides the forces (new_work's en) -----------------------
 # the coupling's axial tension on the string top [N], the elastic energy [J], the bit-base contact
 # force (WOB) [N], the bit's height above the base reference [m], the bit bottom's position x, y [m],
 # 1 while the bit is locked against a cliff face, that face's normal force [N], the bit bottom's z [m]
@@ -84,7 +84,7 @@ N_U_HELD = 3
 MONO_I, MONO_W, MONO_PHI, MONO_V, MONO_TAU, N_MONO_STATE = range(6)
 # parameters: the motor's (R, L, k, J, b, ratio, eta, motor.PARAMETERS' order), the coupling's c_t, k_stop
 (M_R, M_L, M_K, M_J, M_B, M_RATIO, M_ETA, C_CT, C_KSTOP, N_MONO) = range(10)
-MOTOR_LAW = ("R", "L", "k", "J", "b", "ratio", "eta")
+MOTOR_LAW = ("R", "L", "k", "J", "b", "ratio", "eta")  # motor.motor_advance's parameters, in its order
 
 
 def monolithic_parameters(motor: dict, coupling: dict) -> np.ndarray:
