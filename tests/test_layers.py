@@ -25,12 +25,6 @@ LAYERS = {
     "orchestrator.cli": 7,  # the drilltwin command
 }
 
-#: Cycles between modules not yet broken: each a sorted tuple of the modules on it. Any other fails.
-KNOWN_CYCLES = {
-    # The linearisation calls the drillstring's force kernel; the model asks it for its stable step and
-    # highest mode: broken when drillstring.py is split into layout, kernels, model and linearisation.
-    ("fmus.physics.drillstring", "fmus.physics.modal"),
-}
 
 
 def _modules() -> dict[str, Path]:
@@ -129,13 +123,8 @@ def _cycles() -> set[tuple[str, ...]]:
     return found
 
 
-def test_no_import_cycles_beyond_the_known_ones():
-    assert _cycles() - KNOWN_CYCLES == set()
-
-
-def test_known_cycles_are_still_cycles():
-    """A broken cycle leaves the table, so the exception cannot outlive its cause."""
-    assert KNOWN_CYCLES <= _cycles()
+def test_no_import_cycles():
+    assert _cycles() == set()
 
 
 def test_no_private_names_imported_across_modules():
