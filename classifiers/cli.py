@@ -1,7 +1,7 @@
 """``drilltwin train``, ``drilltwin classify`` and ``drilltwin evaluate``.
 
-Heavy imports (hmmlearn, scikit-learn, matplotlib) stay inside the handlers so that ``drilltwin``
-starts fast.
+Imports that cost start-up time (numpy and all that needs it, tqdm) stay inside the handlers, so
+that ``drilltwin`` starts, and answers ``--help``, without them.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from pathlib import Path
 
 from classifiers import DEFAULT_WINDOW_S
 from fmus.errors import InputError
+from fmus.files import check_output_dir, file_sha256
 
 log = logging.getLogger(__name__)
 
@@ -114,12 +115,10 @@ def train(data: Path, out: Path, *, settle_of=None, states: int = 4, mix: int = 
     ``out`` and return the line that says what was trained."""
     from tqdm import tqdm
 
+    from classifiers.envelope import load_envelope
     from classifiers.hmm_bank import HMMBank, RunsTooShort
     from classifiers.measurements import drop_settle, read_manifest, read_measurements
     from classifiers.plots import plot_training_curves
-    from fmus.files import check_output_dir
-
-    from classifiers.envelope import load_envelope
 
     started = time.perf_counter()
     envelope = load_envelope(daq_envelope)
@@ -167,8 +166,6 @@ def train(data: Path, out: Path, *, settle_of=None, states: int = 4, mix: int = 
 
 def _run_list(runs) -> list[dict]:
     """Run id, label, file and content SHA-256 of every run of a manifest (kept in the model)."""
-    from fmus.files import file_sha256
-
     return [{"run_id": str(r.run_id), "label": r.label, "file": str(r.file), "sha256": file_sha256(r.path)}
             for r in runs.itertuples()]
 
@@ -223,7 +220,6 @@ def evaluate_command(args: argparse.Namespace) -> int:
     from classifiers.hmm_bank import HMMBank
     from classifiers.measurements import CHANNELS, read_manifest
     from classifiers.plots import plot_confusion
-    from fmus.files import check_output_dir
 
     bank = HMMBank.load(args.model)
     runs = read_manifest(args.data, args.settle_of)

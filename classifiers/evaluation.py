@@ -136,7 +136,7 @@ def evaluate_bank(bank: HMMBank, runs: pd.DataFrame, window_s: float | None = No
             untrained_answers.extend(result.labels)
             continue
         # The baseline has no marginal form: an absent channel's scaled features sit at their mean.
-        frames = np.nan_to_num(bank._scale(frame_features(table, settings, bank.floor_)))
+        frames = np.nan_to_num(bank.scale_frames(frame_features(table, settings, bank.floor_)))
         fs = sample_rate(table)
         spf = settings.samples_per_frame(fs)
         t0 = float(table["time"].iloc[0])
@@ -156,7 +156,7 @@ def evaluate_bank(bank: HMMBank, runs: pd.DataFrame, window_s: float | None = No
             piece = table.iloc[first * spf : (first + window_frames) * spf].reset_index(drop=True)
             present = [c for c in CHANNELS if c not in absent]
             channel = present[rng.integers(len(present))]
-            scored = bank._whole([inject_fault(piece, kind, channel, rng)])[0]
+            scored = bank.classify_whole([inject_fault(piece, kind, channel, rng)])[0]
             fault_rejected[kind].append(scored.labels[0] == UNKNOWN or channel in scored.reasons[0])
     if not true and not untrained_answers:
         raise InputError(f"no evaluation run left: all {skipped} run(s) were used to train or calibrate the model")

@@ -857,14 +857,15 @@ class HMMBank:
         return results
 
     # ------------------------------------------------------------------ scoring
-    def _scale(self, frames: np.ndarray) -> np.ndarray:
+    def scale_frames(self, frames: np.ndarray) -> np.ndarray:
+        """Frame features (shape (n_frames, n_features)) in the bank's scaled units."""
         return (frames - self.scaler_mean_) / self.scaler_scale_
 
     def _windows_of(self, table: pd.DataFrame, frames: np.ndarray, settings: FrameSettings, window_frames: int,
                     hop_frames: int) -> _Windows:
         fs = sample_rate(table)
         return _Windows(
-            frames=self._scale(frames),
+            frames=self.scale_frames(frames),
             starts=window_starts(len(frames), window_frames, hop_frames),
             window_frames=window_frames, samples_per_frame=settings.samples_per_frame(fs),
             t0=float(table["time"].iloc[0]), fs=fs,
@@ -1060,19 +1061,19 @@ class HMMBank:
         return Classification(self.classes_, start_s, start_s + window_s, labels, best, avg_ll,
                               np.exp(log_post), reasons, timeline, used, acquisition, sample_rate(table))
 
-    def _whole(self, X: Sequence[pd.DataFrame]) -> list[Classification]:
-        # Each table is one window, whatever its length.
+    def classify_whole(self, X: Sequence[pd.DataFrame]) -> list[Classification]:
+        """Classify each table as one window, whatever its length (see :meth:`classify_frame`)."""
         self._check_fitted()
         return [self._classify_table(check_measurements(df, f"table {i}"), None, None, f"table {i}")
                 for i, df in enumerate(X)]
 
     def predict(self, X: Sequence[pd.DataFrame]) -> np.ndarray:
         """Label (a class or ``UNKNOWN``) of each table, each taken as one window; shape (n_tables,)."""
-        return np.array([r.labels[0] for r in self._whole(X)], dtype=object)
+        return np.array([r.labels[0] for r in self.classify_whole(X)], dtype=object)
 
     def predict_proba(self, X: Sequence[pd.DataFrame]) -> np.ndarray:
         """Calibrated posteriors, shape (n_tables, n_classes), each table taken as one window."""
-        return np.vstack([r.posterior[:1] for r in self._whole(X)])
+        return np.vstack([r.posterior[:1] for r in self.classify_whole(X)])
 
     def score(self, X: Sequence[pd.DataFrame], y: Sequence[str]) -> float:
         """Accuracy of :meth:`predict` against ``y`` (an ``UNKNOWN`` answer counts as wrong)."""

@@ -8,6 +8,7 @@ import numpy as np
 
 
 def _pyplot():
+    """matplotlib's pyplot on the file-only Agg backend, imported when a figure is drawn (~0.5 s)."""
     import matplotlib
 
     matplotlib.use("Agg")

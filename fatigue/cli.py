@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 from fatigue.options import CRITERIA, PROJECTIONS
+from fmus.errors import InputError
 
 
 def register(subparsers) -> None:
@@ -43,14 +45,12 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Validate every input, compute, then write all outputs (atomically)."""
-    from pathlib import Path
-
+    # numpy, numba, scikit-fem, meshio: loaded when the command runs, not when `drilltwin` starts
     from fatigue.api import bit_joint_life
     from fatigue.geometry import load_joint
     from fatigue.loads import DEFAULT_ROTARY_SPEED, mean_rotary_speed, read_loads
     from fatigue.materials import load_material
     from fatigue.outputs import write_outputs
-    from fmus.errors import InputError
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

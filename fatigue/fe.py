@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from fatigue.geometry import JointGeometry, MeshSettings
 from fatigue.mesh import JointMesh, build_mesh, rotation_permutation, rotation_z90
@@ -165,10 +166,10 @@ def solve_unit_loads(mesh: JointMesh, geometry: JointGeometry, material: Elastic
         ``f . u`` of each unit load case (m/N or rad/(N.m) scale), twice its strain energy:
         it can only grow as the mesh is refined (conforming FE are too stiff).
     """
+    # scikit-fem and pyamg (~0.4 s) only when solving: a model read from the cache needs neither
     import pyamg
-    from skfem import Basis, ElementTetP2, ElementVector, FacetBasis, LinearForm, MeshTet2, asm, condense
+    from skfem import Basis, ElementTetP2, ElementVector, FacetBasis, LinearForm, MeshTet2, asm
     from skfem.models.elasticity import linear_elasticity
-    from tqdm import tqdm
 
     lam, mu = material.lame
     m = MeshTet2(np.ascontiguousarray(mesh.points.T), np.ascontiguousarray(mesh.cells.T))

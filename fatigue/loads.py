@@ -50,7 +50,7 @@ def validate_history(time, loads) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _read_csv(path: Path, required: tuple[str, ...], what: str):
-    import pandas as pd
+    import pandas as pd  # ~0.5 s, for reading files only: the library on arrays (fatigue.api) does without it
 
     try:
         frame = pd.read_csv(path)

@@ -8,6 +8,8 @@ load cases about y from those about x by rotation (4 solves instead of 6).
 
 from __future__ import annotations
 
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import meshio
@@ -123,9 +125,6 @@ def build_mesh(geometry: JointGeometry, settings: MeshSettings) -> JointMesh:
     JointMesh
         The full joint, invariant node by node under the 90-degree rotation about z.
     """
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
     with ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn")) as pool:
         coords, quarter_cells, h_fillet = pool.submit(_gmsh_quarter, geometry, settings).result()
     return _replicate_quarter(coords, quarter_cells, h_fillet)
@@ -133,7 +132,7 @@ def build_mesh(geometry: JointGeometry, settings: MeshSettings) -> JointMesh:
 
 def _gmsh_quarter(geometry: JointGeometry, settings: MeshSettings):
     """The quarter joint's nodes, P2 cells (VTK order) and fillet element size, from gmsh."""
-    import gmsh
+    import gmsh  # in the meshing child process only (see build_mesh)
 
     initialised_here = not gmsh.isInitialized()
     if initialised_here:

@@ -90,12 +90,18 @@ def summary(model: InfluenceModel, prognosis: Prognosis, metadata: dict) -> dict
     }
 
 
-def _plot_life_map(path: Path, model: InfluenceModel, prognosis: Prognosis) -> None:
+def _pyplot():
+    """matplotlib's pyplot on the file-only Agg backend, imported when a figure is drawn (~0.5 s)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _plot_life_map(path: Path, model: InfluenceModel, prognosis: Prognosis) -> None:
+    plt = _pyplot()
     p = model.mesh.points[prognosis.nodes] * 1e3
     finite = np.isfinite(prognosis.life_hours)
     life = np.log10(np.where(finite, prognosis.life_hours, 1.0))
@@ -124,11 +130,7 @@ def _plot_life_map(path: Path, model: InfluenceModel, prognosis: Prognosis) -> N
 
 
 def _plot_loads(path: Path, time: np.ndarray, loads: np.ndarray) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
     for k, (ax, signal) in enumerate(zip(axes.T.ravel(), BIT_JOINT_LOADS)):
         ax.plot(time, loads[:, k], lw=0.6)

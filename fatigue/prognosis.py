@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import get_num_threads, njit, prange
+from tqdm import tqdm
 
 from fatigue._minmax import fmax, fmin
 from fatigue.critical_plane import (Criterion, PlaneSearch, damage_law, equivalent_amplitude,
@@ -315,8 +316,6 @@ def prognose(time, loads, model: InfluenceModel, criterion: Criterion, curve: Li
     progress : bool
         Show a progress bar.
     """
-    from tqdm import tqdm
-
     t, x = validate_history(time, loads)
     if not (np.isfinite(rotary_speed) and rotary_speed > 0):
         raise InputError(f"rotary speed must be positive (rad/s), got {rotary_speed}")
