@@ -220,7 +220,8 @@ def test_mesh_refinement_converges(tmp_path):
     # refinement, by shrinking increments; Kt settles. No rate here: the graded, non-nested gmsh
     # meshes of the joint are not in the asymptotic range at affordable sizes (one level finer,
     # fillet_size 0.35, the compliance increments grow again: Fz 1.59, 0.53, 1.70e-12 m/N); the
-    # rate is checked on the axisymmetric reference model, which reaches it.
+    # rate is checked on nested refinements of one joint mesh (test_fe_convergence.py) and on the
+    # axisymmetric reference model.
     g = JointGeometry()
     compliance, kt = [], []
     for size in (1.0, 0.7, 0.5):
