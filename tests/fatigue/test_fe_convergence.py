@@ -33,7 +33,7 @@ def test_refinement_keeps_the_curved_domain(rng):
     assert _volume(curved) != pytest.approx(1 / 6, rel=1e-3)  # the midpoints moved: a curved element
 
 
-@pytest.mark.slow  # three levels, the finest 168k DOF: 181 s of CPU (21 min on the shared, overloaded machine)
+@pytest.mark.slow  # three levels, the finest 168k DOF: 181 s of CPU, 522 s on the shared machine
 def test_3d_joint_compliance_converges_at_a_sustained_rate():
     # P2 elements give the compliance (twice the strain energy of a unit load) order 2p = 4 where the
     # solution is smooth; the domain's edges cap it: the 90-degree rim of the shoulder, and the kinks
