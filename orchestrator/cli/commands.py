@@ -105,7 +105,8 @@ def _emulate(args) -> int:
 
 
 def _twin(args) -> int:
-    from orchestrator.twin.twin import TwinSettings, follow, run_twin, summary_lines
+    from orchestrator.twin.follow import follow
+    from orchestrator.twin.twin import TwinSettings, run_twin, summary_lines
 
     from fmus.files import check_output_dir
 

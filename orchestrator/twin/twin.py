@@ -17,7 +17,6 @@ simulation -> bit-joint load history -> remaining fatigue life, with a report.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import logging
 import shutil
@@ -222,69 +221,3 @@ def summary_lines(report: dict) -> list[str]:
             f"what the life means: {reading['text']}",
             f"condition {spelled_out(condition)} (posterior {report['posterior'][condition]:.2f}); remaining life "
             f"of the bit joint {p['identified_life_hours']:.4g} h: {reading['verdict']}"]
-
-
-def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings(), poll_s: float = 0.5,
-           max_idle_s: float | None = None, echo=print) -> list:
-    """Classify a measurement file as rows are appended (a live DAQ), announce condition changes with
-    their time, and refresh the prognosis when the condition changes. Returns the changes.
-
-    Stops after ``max_idle_s`` seconds without new rows (never, if None: Ctrl-C ends it).
-    """
-    import time as clock
-
-    from classifiers.hmm_bank import HMMBank, TooShort
-
-    bank = HMMBank.load(Path(model_dir))
-    path = Path(input_path)
-    changes, current, last_rows, idle_since, last_end = [], None, 0, clock.monotonic(), -1.0
-    while True:
-        rows = _read_complete_rows(path)
-        if rows is not None and len(rows) > last_rows:
-            last_rows, idle_since = len(rows), clock.monotonic()
-            t_end = float(rows[TIME.name].iloc[-1])
-            try:
-                result = bank.classify_frame(rows, settings.window_s, settings.hop_s, source=str(path))
-            except TooShort:
-                result = None  # not yet one window long; any other fault of the rows is the user's error
-            if result is not None and len(result.labels) and result.end_s[-1] > last_end:
-                last_end = float(result.end_s[-1])
-                label = result.labels[-1]
-                if label != current:
-                    when = float(result.start_s[-1])
-                    echo(f"t = {when:8.2f} s .. {last_end:.2f} s: condition {current or '-'} -> {label}")
-                    entry = {"time_s": when, "from": current, "to": label}
-                    if label != UNKNOWN:
-                        loads, record, _ = load_history(label, settings)
-                        life = joint_life(loads, record["mean_rotary_speed"], settings)
-                        entry["life_hours"] = life["min_life_hours"]
-                        echo(f"               prognosis in {label}: remaining life {life['min_life_hours']:.4g} h")
-                    else:
-                        echo("               out of distribution: no prognosis")
-                    changes.append(entry)
-                    current = label
-                    write_json({"changes": changes, "input": str(path), "rows": last_rows, "t_end": t_end},
-                               Path(out_dir) / "follow.json")
-        elif max_idle_s is not None and clock.monotonic() - idle_since > max_idle_s:
-            if not path.exists():
-                raise InputError(f"{path}: no such file (waited {max_idle_s:g} s for it)")
-            if last_end < 0:
-                echo(f"{path}: {last_rows} rows, not one complete window yet; stopped after {max_idle_s:g} s "
-                     "without new rows")
-            return changes
-        clock.sleep(poll_s)
-
-
-def _read_complete_rows(path: Path):
-    """The rows written so far, without a last line still being written."""
-    if not path.exists():
-        return None
-    text = path.read_text()
-    if not text:
-        return None
-    if not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-    try:
-        return pd.read_csv(io.StringIO(text)) if text.count("\n") > 1 else None
-    except pd.errors.ParserError:
-        return None

@@ -175,7 +175,8 @@ def test_follow_reports_the_change_of_condition(trained, tmp_path):
     import threading
     import time
 
-    from orchestrator.twin.twin import TwinSettings, follow
+    from orchestrator.twin.follow import follow
+    from orchestrator.twin.twin import TwinSettings
 
     root, model = trained
     a = tmp_path / "normal.csv"
@@ -201,9 +202,12 @@ def test_follow_reports_the_change_of_condition(trained, tmp_path):
     t = threading.Thread(target=writer)
     t.start()
     lines = []
-    changes = follow(live, model, tmp_path / "follow", TwinSettings(window_s=4, hop_s=2, duration=6),
-                     poll_s=0.2, max_idle_s=3.0, echo=lines.append)
+    state = follow(live, model, tmp_path / "follow", TwinSettings(window_s=4, hop_s=2, duration=6),
+                   poll_s=0.2, max_idle_s=3.0, echo=lines.append)
     t.join()
+    changes = state["changes"]
+    assert state["rows"] == len(stream) and state["t_end"] == pytest.approx(stream["time"].iloc[-1])
+    assert json.loads((tmp_path / "follow" / "follow.json").read_text()) == json.loads(json.dumps(state))
     labels = [c["to"] for c in changes]
     assert labels[0] == "NORMAL" and "BB-M" in labels, lines
     change = next(c for c in changes if c["to"] == "BB-M")

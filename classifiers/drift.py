@@ -1,0 +1,227 @@
+"""Telling a drift of the rig's parameters from a change of condition and from a sensor fault.
+
+While a stream is followed (:class:`classifiers.streaming.StreamingClassifier`), three things can
+move its statistics, and each wants a different answer:
+
+* a **change of vibration condition**: the HMM bank's window label changes;
+* a **sensor fault**: the sanity checks (:mod:`classifiers.sanity`) or the DAQ-envelope check flag a
+  window;
+* a **parameter drift** (bit friction rising in a new formation, the wall friction changing): the
+  label stays, the sensors are sane, and the measurement's statistics shift for good against those
+  of the same condition a while ago.
+
+The statistics are the bank's frame features (:mod:`classifiers.features`: per channel levels,
+log spreads, kurtosis, mean frequency, spin-harmonic share), scaled by the bank's global scaler:
+they are made not to depend on the acquisition chain, so a DAQ change within the envelope does not
+look like a drift.  They are averaged over blocks of ``block_s`` (several stick-slip periods, so
+the block means of a stationary condition are close to independent and Gaussian).
+
+The reference is the mean and standard deviation of the first ``reference_s`` of blocks after the
+follow starts, after each change of condition and after each drift (the recalibrated rig).  Each
+later block mean is standardised against it, ``x = (z - mu) / max(sd, min_sd)``, and every feature
+runs a two-sided CUSUM (Page 1954; Montgomery, *Introduction to Statistical Quality Control*,
+Section 9.1): ``S+ = max(0, S+ + x - k)``, ``S- = max(0, S- - x - k)``, with the slack ``k`` half
+the smallest shift worth reporting (in reference standard deviations).  An alarm is raised when any
+feature's ``S`` exceeds ``h``; the onset is the end of that sum's last zero.  ``h`` sets the false-
+alarm rate, measured on stationary simulated data (``tests/benchmarks/bench_follow.py --false-alarms``).
+
+An alarm is only a drift once a window that lies mostly after the onset has kept the condition's
+label with sane sensors: a change of condition moves the statistics too, and its windows' label
+changes a few seconds after them, so an alarm followed by another label is the change of
+condition, and an alarm during flagged windows is the sensor fault, never a drift.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from classifiers.labels import UNKNOWN
+
+
+@dataclass(frozen=True)
+class DriftSettings:
+    """The sequential test of :class:`DriftMonitor`.
+
+    Attributes
+    ----------
+    block_s : float
+        Length of the blocks whose feature means are tested, s.
+    reference_s : float
+        Blocks taken as the reference after each reset, s.
+    slack : float
+        CUSUM slack ``k``, reference standard deviations (half the shift to detect).
+    threshold : float
+        CUSUM decision interval ``h``, reference standard deviations.
+    min_sd : float
+        Smallest reference standard deviation of a block mean, in the bank's scaled feature units
+        (a feature pinned at its noise floor has almost none, and any rounding would be a "shift").
+    reported_sd : float
+        A feature is named among the statistics that moved when its mean since the onset is this
+        many reference standard deviations from the reference.
+    """
+
+    block_s: float = 4.0
+    reference_s: float = 60.0
+    slack: float = 1.0
+    threshold: float = 12.0
+    min_sd: float = 0.05
+    reported_sd: float = 3.0
+
+    def __post_init__(self):
+        for name in ("block_s", "reference_s", "slack", "threshold", "min_sd", "reported_sd"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"drift setting {name} must be a positive number, got {value!r}")
+        if self.reference_s < 3 * self.block_s:
+            raise ValueError(f"the drift reference ({self.reference_s} s) must hold at least three "
+                             f"{self.block_s} s blocks")
+
+
+@dataclass
+class Event:
+    """What the monitor found: ``kind`` is ``'condition'``, ``'sensor fault'`` or ``'drift'``.
+
+    ``time_s`` is when it began (a drift: the CUSUM's onset; a condition change or a sensor fault:
+    the start of the first window showing it), ``detected_s`` the stream time at which it was known.
+    A drift lists the ``statistics`` that moved: feature, reference mean, mean since the onset (in
+    the feature's own units, see :mod:`classifiers.features`) and the shift in reference standard
+    deviations.
+    """
+
+    kind: str
+    time_s: float
+    detected_s: float
+    condition: str | None = None
+    previous: str | None = None
+    reason: str = ""
+    statistics: list[dict] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {k: float(v) if isinstance(v, (float, np.floating)) else v for k, v in asdict(self).items()
+                if v is not None and not (isinstance(v, (str, list)) and not v)}
+
+
+class DriftMonitor:
+    """Sorts a followed stream's changes into condition changes, sensor faults and drifts.
+
+    Parameters
+    ----------
+    feature_names : sequence of str
+        Names of the frame features, in column order.
+    scaler_mean, scaler_scale : numpy.ndarray, shape (n_features,)
+        The bank's scaler: reported statistics are turned back into feature units with it.
+    frame_s : float
+        Frame length, s.
+    hop_s, window_s : float
+        Classification hop and window, s (a drift is confirmed by the first window with at least
+        three quarters of it after the onset).
+    settings : DriftSettings
+    """
+
+    def __init__(self, feature_names, scaler_mean: np.ndarray, scaler_scale: np.ndarray, frame_s: float,
+                 window_s: float, settings: DriftSettings = DriftSettings()):
+        self.feature_names = tuple(feature_names)
+        self.scaler_mean = np.asarray(scaler_mean, dtype=float)
+        self.scaler_scale = np.asarray(scaler_scale, dtype=float)
+        self.settings = settings
+        self.window_s = window_s
+        self.block_frames = max(1, int(round(settings.block_s / frame_s)))
+        self.reference_blocks = int(round(settings.reference_s / settings.block_s))
+        self.condition: str | None = None
+        self.fault = False
+        self._pending_frames: list[tuple[float, np.ndarray]] = []   # frames not yet in a block
+        self._blocks: list[tuple[float, float, np.ndarray]] = []    # blocks awaiting their window
+        self._reset()
+
+    def _reset(self) -> None:
+        """Forget the reference and the sums: the next blocks make the new reference."""
+        self._reference: list[np.ndarray] = []
+        self._mu = self._sd = None
+        n = len(self.feature_names)
+        self._up, self._down = np.zeros(n), np.zeros(n)
+        self._up_start, self._down_start = np.full(n, np.nan), np.full(n, np.nan)
+        self._since: list[tuple[float, np.ndarray]] = []   # tested blocks: (start, mean)
+        self._alarm: tuple[float, int] | None = None        # (onset, feature)
+
+    @property
+    def reference_ready(self) -> bool:
+        return self._mu is not None
+
+    def add_frames(self, times: np.ndarray, frames: np.ndarray) -> None:
+        """Frames of the stream, scaled (start times ``times`` s, shape (n, n_features))."""
+        for t, f in zip(times, frames):
+            self._pending_frames.append((float(t), f))
+            if len(self._pending_frames) == self.block_frames:
+                start = self._pending_frames[0][0]
+                end = t + (t - start) / max(1, self.block_frames - 1) if self.block_frames > 1 else t
+                self._blocks.append((start, end, np.nanmean([x for _, x in self._pending_frames], axis=0)))
+                self._pending_frames = []
+
+    def add_window(self, window) -> list[Event]:
+        """A classified window (a :class:`classifiers.streaming.StreamWindow`); the events it settles."""
+        events = []
+        if not window.sane:
+            if not self.fault:
+                events.append(Event("sensor fault", window.start_s, window.end_s, self.condition,
+                                    reason=window.reason))
+                self._alarm = None
+                self._up[:] = self._down[:] = 0.0
+            self.fault = True
+        else:
+            self.fault = False
+        label = window.label
+        if not self.fault and label != self.condition:
+            events.append(Event("condition", window.start_s, window.end_s, label, self.condition,
+                                reason=window.reason if label == UNKNOWN else ""))
+            self.condition = label
+            self._reset()
+            # blocks before this window's end were the old condition's or the transition's
+            self._blocks = [b for b in self._blocks if b[0] >= window.end_s]
+            return events
+        # Test the blocks this window covers (it is the first to end after them).
+        ready = [b for b in self._blocks if b[1] <= window.end_s + 1e-9]
+        self._blocks = [b for b in self._blocks if b[1] > window.end_s + 1e-9]
+        if self.fault or label == UNKNOWN:
+            return events
+        for start, end, mean in ready:
+            self._test(start, end, mean)
+        if self._alarm is not None and window.start_s >= self._alarm[0] - 0.25 * self.window_s:
+            events.append(self._drift(window.end_s))
+            self._reset()
+        return events
+
+    def _test(self, start: float, end: float, mean: np.ndarray) -> None:
+        s = self.settings
+        if self._mu is None:
+            self._reference.append(mean)
+            if len(self._reference) == self.reference_blocks:
+                ref = np.array(self._reference)
+                self._mu = np.nanmean(ref, axis=0)
+                self._sd = np.maximum(np.nanstd(ref, axis=0, ddof=1), s.min_sd)
+            return
+        x = np.nan_to_num((mean - self._mu) / self._sd)
+        self._since.append((start, mean))
+        up, down = self._up + x - s.slack, self._down - x - s.slack
+        self._up_start = np.where(self._up <= 0, start, self._up_start)
+        self._down_start = np.where(self._down <= 0, start, self._down_start)
+        self._up, self._down = np.maximum(up, 0.0), np.maximum(down, 0.0)
+        if self._alarm is None:
+            peak = np.maximum(self._up, self._down)
+            j = int(np.argmax(peak))
+            if peak[j] > s.threshold:
+                onset = self._up_start[j] if self._up[j] >= self._down[j] else self._down_start[j]
+                self._alarm = (float(onset), j)
+
+    def _drift(self, detected_s: float) -> Event:
+        onset, _ = self._alarm
+        after = np.array([m for t, m in self._since if t >= onset - 1e-9])
+        shift = (np.nanmean(after, axis=0) - self._mu) / self._sd
+        order = np.argsort(-np.abs(shift))
+        moved = [{"statistic": self.feature_names[j],
+                  "reference": float(self._mu[j] * self.scaler_scale[j] + self.scaler_mean[j]),
+                  "now": float((self._mu[j] + shift[j] * self._sd[j]) * self.scaler_scale[j] + self.scaler_mean[j]),
+                  "shift_sd": float(shift[j])}
+                 for j in order if abs(shift[j]) >= self.settings.reported_sd]
+        return Event("drift", onset, detected_s, self.condition, statistics=moved)
