@@ -150,7 +150,9 @@ class StreamingClassifier:
             return [], np.empty(0), np.empty((0, self._frames.shape[1]))
         self._append(rows)
         self._update_noise()
-        times, frames = self._new_frames()
+        return self._score(*self._new_frames())
+
+    def _score(self, times: np.ndarray, frames: np.ndarray) -> tuple[list[StreamWindow], np.ndarray, np.ndarray]:
         log_b = None
         if len(frames) and not self._missing:
             with threadpool_limits(1), np.errstate(divide="ignore"):
@@ -161,6 +163,13 @@ class StreamingClassifier:
                                          None if log_b is None else log_b[k]))
         self._trim()
         return windows, times, frames
+
+    def flush(self) -> tuple[list[StreamWindow], np.ndarray, np.ndarray]:
+        """The stream has ended: make its last frames with the recording's end as their edge (as the
+        whole-file classification does) and return what they complete, as :meth:`push`."""
+        if not self.rows_:
+            return [], np.empty(0), np.empty((0, self._frames.shape[1]))
+        return self._score(*self._new_frames(final=True))
 
     def _append(self, rows: pd.DataFrame) -> None:
         previous = None
@@ -217,17 +226,20 @@ class StreamingClassifier:
         """White-noise rms of every channel over the stream's first ``n_frames`` frames; NaN if absent."""
         return np.array([np.sqrt(np.median(v[:n_frames])) if v else np.nan for v in self._noise_levels])
 
-    def _new_frames(self) -> tuple[np.ndarray, np.ndarray]:
+    def _new_frames(self, final: bool = False) -> tuple[np.ndarray, np.ndarray]:
         # Frames are made a hop at a time, each hop once its margin of samples has arrived, with the
         # noise estimate of the samples up to there: the frames are the same however the stream
         # was cut into pushes, and a window (it ends on a hop) is complete as soon as they are.
+        # At the end, the last frames reach the recording's end as their edge.
         n, hop = self._samples_per_frame, self.hop_frames
+        whole = self.rows_ // n
         times, out = [], []
-        while self._frames_done + hop + MARGIN_FRAMES <= self.rows_ // n:
-            stop = self._frames_done + hop
+        while self._frames_done + hop + MARGIN_FRAMES <= whole or (final and self._frames_done < whole):
+            stop = min(self._frames_done + hop, whole)
             first = max(0, self._frames_done - MARGIN_FRAMES)
-            segment = self._buffer(first * n, (stop + MARGIN_FRAMES) * n)
-            self.noise_ = self._noise_of(stop + MARGIN_FRAMES)
+            end = (stop + MARGIN_FRAMES) * n if stop + MARGIN_FRAMES <= whole else self.rows_
+            segment = self._buffer(first * n, end)
+            self.noise_ = self._noise_of(end // n)
             try:
                 raw = frame_features(segment, self.settings, self.bank.floor_, self.noise_)
             except ValueError as exc:

@@ -102,12 +102,16 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
     idle_since, windows_seen = clock.monotonic(), 0
     while True:
         rows = tail.read()
-        if rows is not None and len(rows):
+        idle = rows is None or not len(rows)
+        if not idle:
             idle_since = clock.monotonic()
-            windows, times, frames = stream.push(rows)
             recent.append(rows)
             while len(recent) > 1 and float(rows[TIME.name].iloc[-1] - recent[1][TIME.name].iloc[0]) > RECENT_S:
                 recent.popleft()
+        stopping = idle and max_idle_s is not None and clock.monotonic() - idle_since > max_idle_s
+        if not idle or (stopping and stream.rows_):
+            # the writer stopped: the last frames are made with the file's end as their edge
+            windows, times, frames = stream.flush() if idle else stream.push(rows)
             monitor.add_frames(times, frames)
             for window in windows:
                 windows_seen += 1
@@ -116,7 +120,7 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
                     _announce(event, state, settings, echo, on_drift, recent)
             state.update(rows=stream.rows_, t_end=stream.t_end_, condition=monitor.condition)
             write_json(state, Path(out_dir) / "follow.json")
-        elif max_idle_s is not None and clock.monotonic() - idle_since > max_idle_s:
+        if stopping:
             if not path.exists():
                 raise InputError(f"{path}: no such file (waited {max_idle_s:g} s for it)")
             if not windows_seen:

@@ -1,14 +1,15 @@
 """A measurement whose rig changes bit friction mid-file, made with the real simulator and DAQ model.
 
 The FMUs' friction coefficients are fixed for a run, so the file joins two runs of one scenario
-sample (same seed, same operating point): the first run until the change, the second from the same
-instant on, with ``drillstring.bit_mu_c`` and ``bit_mu_brk`` scaled by ``factor``.  Both halves are
-recorded through one DAQ chain (one gain, offset and noise draw), as one rig's logger would.
+sample (same seed, same operating point, same start): the nominal run until the change, then the
+run with ``drillstring.bit_mu_c`` and ``bit_mu_brk`` scaled by ``factor`` from ``skip_s`` after
+the same instant on.  Both halves are recorded through one DAQ chain (one gain, offset and noise
+draw), as one rig's logger would.
 
-The second run starts from a shifted cam phase (stick-slip and bounce scenarios) or a slightly
-different lateral disturbance (whirl), so its trajectory is not the first run's: the join is a
-jump of the chaotic state in both the drift file and its control (``factor = 1``), and a detector
-that fires on the join fires on the control too.
+The skipped ``skip_s`` make the join a jump of the state in the drift file and in its control
+(``factor = 1``: the nominal run joined to itself ``skip_s`` later), so a detector that fired on the
+join would fire on the control too.  (A second run from another cam phase is no control: the
+stick-slip orbit it settles on has other statistics, a change of the rig in its own right.)
 """
 
 from __future__ import annotations
@@ -23,26 +24,30 @@ BIT_FRICTION = ("bit_mu_c", "bit_mu_brk")
 
 
 def friction_step(scenario_name: str, seed: int, change_s: float, after_s: float, factor: float,
-                  settle: float = 2.0) -> pd.DataFrame:
+                  skip_s: float = 0.37, settle: float = 2.0) -> pd.DataFrame:
     """The DAQ record of ``change_s`` s of the nominal rig then ``after_s`` s with bit friction x ``factor``.
 
     Time starts at 0 after the start-up ``settle`` (left out: a rig already running); the change
     is at ``change_s``.
     """
+    from fmus.physics import ports
     from orchestrator.experiments.run import run_scenario
     from orchestrator.experiments.scenarios import get_scenario
 
     scenario = get_scenario(scenario_name)
+    defaults = {p.name: p.default for c in ports.COMPONENTS if c.instance == "drillstring" for p in c.parameters}
     values = scenario.sample(seed)["drillstring"]
-    first = run_scenario(scenario, seed, settle + change_s).measurements
-    changed = {p: values[p] * factor for p in BIT_FRICTION}
-    if "cam_phase" in values:
-        changed["cam_phase"] = (values["cam_phase"] + 0.7) % 2.0
+    end = settle + change_s + skip_s + after_s
+    first = run_scenario(scenario, seed, end if factor == 1 else settle + change_s).measurements
+    if factor == 1:
+        second = first
     else:
-        changed["lateral_disturbance"] = values["lateral_disturbance"] * 1.07
-    second = run_scenario(scenario, seed, settle + change_s + after_s, overrides={"drillstring": changed}).measurements
+        changed = {p: values.get(p, defaults[p]) * factor for p in BIT_FRICTION}
+        second = run_scenario(scenario, seed, end, overrides={"drillstring": changed}).measurements
     t1, t2 = first[TIME.name].to_numpy(), second[TIME.name].to_numpy()
-    ideal = pd.concat([first[(t1 >= settle) & (t1 < settle + change_s - 1e-9)],
-                       second[t2 >= settle + change_s - 1e-9]], ignore_index=True)
-    ideal[TIME.name] = np.round(ideal[TIME.name].to_numpy() - settle, 9)
+    before = first[(t1 >= settle - 1e-9) & (t1 < settle + change_s - 1e-9)]
+    after = second[t2 >= settle + change_s + skip_s - 1e-9].copy()
+    ideal = pd.concat([before, after], ignore_index=True)
+    step = float(t1[1] - t1[0])
+    ideal[TIME.name] = np.arange(len(ideal)) * step
     return acquire(ideal, DAQSettings(), np.random.default_rng([seed, 0xF51C]))
