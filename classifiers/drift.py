@@ -26,9 +26,11 @@ feature's ``S`` exceeds ``h``; the onset is the end of that sum's last zero.  ``
 alarm rate, measured on stationary simulated data (``tests/benchmarks/bench_follow.py --false-alarms``).
 
 An alarm is only a drift once a window that lies mostly after the onset has kept the condition's
-label with sane sensors: a change of condition moves the statistics too, and its windows' label
-changes a few seconds after them, so an alarm followed by another label is the change of
-condition, and an alarm during flagged windows is the sensor fault, never a drift.
+label with sane sensors, and the alarming feature is still shifted by ``reported_sd`` over the last
+:data:`SUSTAINED_BLOCKS` blocks: a change of condition moves the statistics too, and its windows'
+label changes a few seconds after them, so an alarm followed by another label is the change of
+condition; an alarm during flagged windows is the sensor fault; a shift that has died out by then
+was a transient.  None of them is a drift.
 """
 
 from __future__ import annotations
@@ -38,6 +40,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from classifiers.labels import UNKNOWN
+
+#: Latest blocks over which an alarm's shift must still hold to be a drift.
+SUSTAINED_BLOCKS = 3
 
 
 @dataclass(frozen=True)
@@ -143,7 +148,7 @@ class DriftMonitor:
         self._up, self._down = np.zeros(n), np.zeros(n)
         self._up_start, self._down_start = np.full(n, np.nan), np.full(n, np.nan)
         self._since: list[tuple[float, np.ndarray]] = []   # tested blocks: (start, mean)
-        self._alarm: tuple[float, int] | None = None        # (onset, feature)
+        self._alarm: tuple[float, int, float] | None = None  # (onset, feature, sign of the shift)
 
     @property
     def reference_ready(self) -> bool:
@@ -188,9 +193,19 @@ class DriftMonitor:
         for start, end, mean in ready:
             self._test(start, end, mean)
         if self._alarm is not None and window.start_s >= self._alarm[0] - 0.25 * self.window_s:
-            events.append(self._drift(window.end_s))
-            self._reset()
+            if self._sustained():
+                events.append(self._drift(window.end_s))
+                self._reset()
+            else:  # a transient (an impact, a stall) the rig came back from: no drift
+                self._alarm = None
+                self._up[:] = self._down[:] = 0.0
         return events
+
+    def _sustained(self) -> bool:
+        """The alarming feature is still shifted, the same way, over the last :data:`SUSTAINED_BLOCKS`."""
+        _, j, sign = self._alarm
+        latest = np.array([m[j] for _, m in self._since[-SUSTAINED_BLOCKS:]])
+        return bool(sign * (latest.mean() - self._mu[j]) / self._sd[j] >= self.settings.reported_sd)
 
     def _test(self, start: float, end: float, mean: np.ndarray) -> None:
         s = self.settings
@@ -211,11 +226,12 @@ class DriftMonitor:
             peak = np.maximum(self._up, self._down)
             j = int(np.argmax(peak))
             if peak[j] > s.threshold:
-                onset = self._up_start[j] if self._up[j] >= self._down[j] else self._down_start[j]
-                self._alarm = (float(onset), j)
+                sign = 1.0 if self._up[j] >= self._down[j] else -1.0
+                onset = self._up_start[j] if sign > 0 else self._down_start[j]
+                self._alarm = (float(onset), j, sign)
 
     def _drift(self, detected_s: float) -> Event:
-        onset, _ = self._alarm
+        onset = self._alarm[0]
         after = np.array([m for t, m in self._since if t >= onset - 1e-9])
         shift = (np.nanmean(after, axis=0) - self._mu) / self._sd
         order = np.argsort(-np.abs(shift))

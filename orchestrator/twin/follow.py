@@ -76,6 +76,59 @@ class AppendedRows:
                              f"{exc}".splitlines()[0]) from exc
 
 
+class Follower:
+    """One followed file: its reader, streaming classifier and drift monitor.
+
+    Each :meth:`poll` costs what the rows appended since the last one cost (the benchmark
+    ``tests/benchmarks/bench_follow.py`` times it).
+    """
+
+    def __init__(self, path, bank, settings: TwinSettings = TwinSettings(),
+                 drift_settings: DriftSettings = DriftSettings()):
+        from classifiers.features import FEATURE_NAMES
+        from classifiers.streaming import StreamingClassifier
+
+        self.path = Path(path)
+        self.tail = AppendedRows(self.path)
+        self.stream = StreamingClassifier(bank, settings.window_s, settings.hop_s, source=str(self.path))
+        self.monitor = DriftMonitor(FEATURE_NAMES, bank.scaler_mean_, bank.scaler_scale_, bank.frame_s,
+                                    self.stream.window_frames * bank.frame_s, drift_settings)
+        self.windows_seen = 0
+        self._recent: deque[pd.DataFrame] = deque()
+
+    def poll(self, final: bool = False) -> tuple[bool, list]:
+        """Read the appended rows: (whether there were any, the events they settled).
+
+        ``final``: the writer has stopped, so the last frames are made with the file's end as their
+        edge (:meth:`classifiers.streaming.StreamingClassifier.flush`).
+        """
+        rows = self.tail.read()
+        read = rows is not None and len(rows) > 0
+        if read:
+            self._recent.append(rows)
+            while (len(self._recent) > 1
+                   and float(rows[TIME.name].iloc[-1] - self._recent[1][TIME.name].iloc[0]) > RECENT_S):
+                self._recent.popleft()
+            windows, times, frames = self.stream.push(rows)
+        elif final and self.stream.rows_:
+            windows, times, frames = self.stream.flush()
+        else:
+            return False, []
+        self.monitor.add_frames(times, frames)
+        events = []
+        for window in windows:
+            self.windows_seen += 1
+            for event in self.monitor.add_window(window):
+                event.detected_s = self.stream.t_end_  # what had been read when it was known
+                events.append(event)
+        return read, events
+
+    def recent_rows(self, since_s: float) -> pd.DataFrame:
+        """The rows read from ``since_s`` on (at most the last :data:`RECENT_S`)."""
+        rows = pd.concat(list(self._recent), ignore_index=True)
+        return rows[rows[TIME.name] >= since_s].reset_index(drop=True)
+
+
 def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings(), poll_s: float = 0.5,
            max_idle_s: float | None = None, echo=print,
            on_drift: Callable[[float, pd.DataFrame, str], dict] | None = None,
@@ -85,52 +138,35 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
 
     Stops after ``max_idle_s`` seconds without new rows (never, if None: Ctrl-C ends it).
     """
-    from classifiers.features import FEATURE_NAMES
     from classifiers.hmm_bank import HMMBank
-    from classifiers.streaming import StreamingClassifier
 
-    bank = HMMBank.load(Path(model_dir))
     path = Path(input_path)
-    tail = AppendedRows(path)
-    stream = StreamingClassifier(bank, settings.window_s, settings.hop_s, source=str(path))
-    window_s = stream.window_frames * bank.frame_s
-    monitor = DriftMonitor(FEATURE_NAMES, bank.scaler_mean_, bank.scaler_scale_, bank.frame_s, window_s,
-                           drift_settings)
-    recent: deque[pd.DataFrame] = deque()
+    follower = Follower(path, HMMBank.load(Path(model_dir)), settings, drift_settings)
     state = {"input": str(path), "rows": 0, "t_end": None, "condition": None, "changes": [], "drifts": [],
              "sensor_faults": []}
-    idle_since, windows_seen = clock.monotonic(), 0
+    idle_since = clock.monotonic()
     while True:
-        rows = tail.read()
-        idle = rows is None or not len(rows)
-        if not idle:
-            idle_since = clock.monotonic()
-            recent.append(rows)
-            while len(recent) > 1 and float(rows[TIME.name].iloc[-1] - recent[1][TIME.name].iloc[0]) > RECENT_S:
-                recent.popleft()
-        stopping = idle and max_idle_s is not None and clock.monotonic() - idle_since > max_idle_s
-        if not idle or (stopping and stream.rows_):
-            # the writer stopped: the last frames are made with the file's end as their edge
-            windows, times, frames = stream.flush() if idle else stream.push(rows)
-            monitor.add_frames(times, frames)
-            for window in windows:
-                windows_seen += 1
-                for event in monitor.add_window(window):
-                    event.detected_s = stream.t_end_  # what had been read when it was known
-                    _announce(event, state, settings, echo, on_drift, recent)
-            state.update(rows=stream.rows_, t_end=stream.t_end_, condition=monitor.condition)
+        stopping = max_idle_s is not None and clock.monotonic() - idle_since > max_idle_s
+        read, events = follower.poll(final=stopping)
+        for event in events:
+            _announce(event, state, settings, echo, on_drift, follower)
+        if read or events:
+            state.update(rows=follower.stream.rows_, t_end=follower.stream.t_end_,
+                         condition=follower.monitor.condition)
             write_json(state, Path(out_dir) / "follow.json")
-        if stopping:
+        if read:
+            idle_since = clock.monotonic()
+        elif stopping:
             if not path.exists():
                 raise InputError(f"{path}: no such file (waited {max_idle_s:g} s for it)")
-            if not windows_seen:
-                echo(f"{path}: {stream.rows_} rows, not one complete window yet; stopped after {max_idle_s:g} s "
-                     "without new rows")
+            if not follower.windows_seen:
+                echo(f"{path}: {follower.stream.rows_} rows, not one complete window yet; stopped after "
+                     f"{max_idle_s:g} s without new rows")
             return state
         clock.sleep(poll_s)
 
 
-def _announce(event, state: dict, settings: TwinSettings, echo, on_drift, recent) -> None:
+def _announce(event, state: dict, settings: TwinSettings, echo, on_drift, follower: Follower) -> None:
     entry = event.to_dict()
     when = f"t = {event.time_s:8.2f} s (known at {event.detected_s:.2f} s)"
     if event.kind == "condition":
@@ -152,9 +188,7 @@ def _announce(event, state: dict, settings: TwinSettings, echo, on_drift, recent
                           for s in event.statistics[:4]) or "no single statistic by itself"
         echo(f"{when}: parameter drift in {event.condition}: {moved}")
         if on_drift is not None:
-            rows = pd.concat(list(recent), ignore_index=True)
-            entry["parameters"] = on_drift(event.time_s, rows[rows[TIME.name] >= event.time_s].reset_index(drop=True),
-                                           event.condition)
+            entry["parameters"] = on_drift(event.time_s, follower.recent_rows(event.time_s), event.condition)
             echo("               parameters that moved: " + ", ".join(f"{k} = {v:.4g}" for k, v in
                                                                      entry["parameters"].items()))
         state["drifts"].append(entry)
