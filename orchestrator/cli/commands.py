@@ -308,7 +308,10 @@ def register(subparsers) -> None:
         description="Classify the measured surface signals (HMM bank), re-run the bond-graph system in every "
                     "plausible condition to get the bit-joint load history (kept in a database and reused), "
                     "run the fatigue prognosis and write report.html, report.json, loads.csv and the VTU life "
-                    "field. With --follow, keep classifying a file as rows are appended.")
+                    "field. With --follow, keep classifying a file as rows are appended (only the new rows are read "
+                    "at each poll) and report, with their time, changes of condition (with the new prognosis), "
+                    "parameter drifts (the statistics that moved) and sensor faults; DIR/follow.json says how "
+                    "far the twin has read.")
     t.add_argument("--input", metavar="FILE", help="measurement CSV (or Parquet)")
     t.add_argument("--follow", metavar="FILE", help="measurement CSV still being written (live DAQ)")
     t.add_argument("--model", required=True, metavar="MODEL", help="model directory from `drilltwin train`")

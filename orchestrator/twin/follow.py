@@ -132,11 +132,13 @@ class Follower:
 def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings(), poll_s: float = 0.5,
            max_idle_s: float | None = None, echo=print,
            on_drift: Callable[[float, pd.DataFrame, str], dict] | None = None,
-           drift_settings: DriftSettings = DriftSettings()) -> dict:
+           drift_settings: DriftSettings = DriftSettings(), prognose: Callable[[str], float] | None = None) -> dict:
     """Classify a measurement file as rows are appended, and announce changes of condition, parameter
     drifts and sensor faults with their time.  Returns what ``follow.json`` holds at the end.
 
-    Stops after ``max_idle_s`` seconds without new rows (never, if None: Ctrl-C ends it).
+    ``prognose(condition)`` gives the remaining life in hours on entering a condition (default: the
+    nominal rig's, :func:`nominal_life`).  Stops after ``max_idle_s`` seconds without new rows
+    (never, if None: Ctrl-C ends it).
     """
     from classifiers.hmm_bank import HMMBank
 
@@ -149,7 +151,7 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
         stopping = max_idle_s is not None and clock.monotonic() - idle_since > max_idle_s
         read, events = follower.poll(final=stopping)
         for event in events:
-            _announce(event, state, settings, echo, on_drift, follower)
+            _announce(event, state, echo, on_drift, prognose or (lambda c: nominal_life(c, settings)), follower)
         if read or events:
             state.update(rows=follower.stream.rows_, t_end=follower.stream.t_end_,
                          condition=follower.monitor.condition)
@@ -166,17 +168,21 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
         clock.sleep(poll_s)
 
 
-def _announce(event, state: dict, settings: TwinSettings, echo, on_drift, follower: Follower) -> None:
+def nominal_life(condition: str, settings: TwinSettings) -> float:
+    """Remaining life (h) of the bit joint in ``condition`` on the nominal rig (the twin's database)."""
+    loads, record, _ = load_history(condition, settings)
+    return joint_life(loads, record["mean_rotary_speed"], settings)["min_life_hours"]
+
+
+def _announce(event, state: dict, echo, on_drift, prognose, follower: Follower) -> None:
     entry = event.to_dict()
     when = f"t = {event.time_s:8.2f} s (known at {event.detected_s:.2f} s)"
     if event.kind == "condition":
         echo(f"{when}: condition {event.previous or '-'} -> {event.condition}")
         entry = {"time_s": event.time_s, "detected_s": event.detected_s, "from": event.previous, "to": event.condition}
         if event.condition != UNKNOWN:
-            loads, record, _ = load_history(event.condition, settings)
-            life = joint_life(loads, record["mean_rotary_speed"], settings)
-            entry["life_hours"] = life["min_life_hours"]
-            echo(f"               prognosis in {event.condition}: remaining life {life['min_life_hours']:.4g} h")
+            entry["life_hours"] = prognose(event.condition)
+            echo(f"               prognosis in {event.condition}: remaining life {entry['life_hours']:.4g} h")
         else:
             echo("               out of distribution: no prognosis")
         state["changes"].append(entry)

@@ -1,0 +1,119 @@
+"""``follow`` on a file that a writer thread is still appending to: what it reads, what it reports,
+what follow.json says at every poll, and the command line's lines."""
+
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "classifiers"))
+
+from vibration_synthetic import write_dataset, synthetic_run  # noqa: E402
+
+from orchestrator.cli import main  # noqa: E402
+from orchestrator.twin.follow import AppendedRows, follow  # noqa: E402
+from orchestrator.twin.twin import TwinSettings  # noqa: E402
+
+#: Seeds of this module's data, used by no other test.
+SEED = 5151
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    root = tmp_path_factory.mktemp("follow")
+    data = write_dataset(root / "train", seed=SEED, runs_per_class=3, labels=("SS-M", "WH-H", "NORMAL"))
+    assert main(["train", "--data", str(data), "--out", str(root / "bank"), "--iter", "8", "--restarts", "1",
+                 "--jobs", "1", "--seed", str(SEED), "--daq-copies", "0"]) == 0
+    return root / "bank"
+
+
+def _drifting_rig() -> pd.DataFrame:
+    """180 s of SS-M whose motor current rises 8 % at 100 s (more torque at the bit for the same speed)."""
+    table = synthetic_run("SS-M", SEED + 1, 180.0)
+    table.loc[table["time"] >= 100.0, "motor_current"] *= 1.08
+    return table
+
+
+def _write_live(table: pd.DataFrame, path: Path, rows_per_chunk: int, pause_s: float, snapshots: list):
+    def writer():
+        path.write_text(",".join(table.columns) + "\n")
+        for start in range(0, len(table), rows_per_chunk):
+            text = table.iloc[start:start + rows_per_chunk].to_csv(header=False, index=False)
+            with path.open("a") as f:  # a last line half written, completed by the next chunk
+                f.write(text[: len(text) // 2])
+                f.flush()
+                time.sleep(pause_s / 2)
+                f.write(text[len(text) // 2:])
+            time.sleep(pause_s / 2)
+            report = path.parent / "out" / "follow.json"
+            if report.exists():
+                snapshots.append(json.loads(report.read_text()))
+
+    thread = threading.Thread(target=writer)
+    thread.start()
+    return thread
+
+
+def test_appended_rows_are_read_once_and_a_half_line_waits(tmp_path):
+    path = tmp_path / "live.csv"
+    reader = AppendedRows(path)
+    assert reader.read() is None
+    path.write_text("time,a\n0.0,1\n0.1,2\n0.2,")
+    first = reader.read()
+    assert first["a"].tolist() == [1, 2]
+    assert reader.read() is None
+    with path.open("a") as f:
+        f.write("3\n0.3,4\n")
+    assert reader.read()["a"].tolist() == [3, 4]
+    path.write_text("time,a\n")
+    with pytest.raises(Exception, match="shrank"):
+        reader.read()
+
+
+def test_follow_reports_the_drift_and_keeps_follow_json_up_to_date(model, tmp_path):
+    table = _drifting_rig()
+    live, out = tmp_path / "live.csv", tmp_path / "out"
+    snapshots, drift_calls, lines = [], [], []
+    thread = _write_live(table, live, 5000, 0.06, snapshots)
+
+    def on_drift(time_s, rows, condition):
+        drift_calls.append((time_s, rows, condition))
+        return {"drillstring.bit_mu_c": 0.39}
+
+    state = follow(live, model, out, TwinSettings(), poll_s=0.02, max_idle_s=1.5, echo=lines.append,
+                   on_drift=on_drift, prognose=lambda condition: 123.0)
+    thread.join()
+    assert state["rows"] == len(table) and state["t_end"] == pytest.approx(table["time"].iloc[-1])
+    assert json.loads((out / "follow.json").read_text()) == json.loads(json.dumps(state))
+    # follow.json moved on with the file, not only at a change of condition
+    read = [s["rows"] for s in snapshots]
+    assert len(set(read)) >= 3 and read == sorted(read) and read[-1] < len(table)
+    assert [c["to"] for c in state["changes"]] == ["SS-M"] and state["changes"][0]["life_hours"] == 123.0
+    assert len(state["drifts"]) == 1, lines
+    drift = state["drifts"][0]
+    assert 95.0 <= drift["time_s"] <= 110.0 and drift["detected_s"] - 100.0 <= 30.0
+    assert drift["statistics"][0]["statistic"] == "motor_current.mean"
+    assert drift["parameters"] == {"drillstring.bit_mu_c": 0.39}
+    (when, rows, condition), = drift_calls
+    assert condition == "SS-M" and rows["time"].iloc[0] >= when and len(rows) > 10000
+    assert any("parameter drift in SS-M: motor_current.mean" in line for line in lines), lines
+
+
+def test_the_command_line_prints_changes_and_drifts_with_their_time(model, tmp_path, capsys, monkeypatch):
+    import orchestrator.twin.follow as following
+
+    monkeypatch.setattr(following, "nominal_life", lambda condition, settings: 77.0)
+    path = tmp_path / "done.csv"
+    _drifting_rig().to_csv(path, index=False)
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(tmp_path / "r"),
+                 "--max-idle", "0.5"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert any(line.startswith("t =     0.00 s") and "condition - -> SS-M" in line for line in printed), printed
+    drift = [line for line in printed if "parameter drift" in line]
+    assert len(drift) == 1 and float(drift[0].split()[2]) == pytest.approx(100.0, abs=8.0), printed
+    assert np.isfinite(json.loads((tmp_path / "r" / "follow.json").read_text())["t_end"])
