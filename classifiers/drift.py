@@ -70,9 +70,9 @@ class DriftSettings:
     block_s: float = 4.0
     reference_s: float = 60.0
     slack: float = 1.0
-    threshold: float = 12.0
+    threshold: float = 20.0
     min_sd: float = 0.05
-    reported_sd: float = 3.0
+    reported_sd: float = 4.0
 
     def __post_init__(self):
         for name in ("block_s", "reference_s", "slack", "threshold", "min_sd", "reported_sd"):
@@ -89,7 +89,8 @@ class Event:
     """What the monitor found: ``kind`` is ``'condition'``, ``'sensor fault'`` or ``'drift'``.
 
     ``time_s`` is when it began (a drift: the CUSUM's onset; a condition change or a sensor fault:
-    the start of the first window showing it), ``detected_s`` the stream time at which it was known.
+    the start of the first window showing it), ``detected_s`` the time of the last sample it needed:
+    the stream time from which on it is known, however fast the rows were read.
     A drift lists the ``statistics`` that moved: feature, reference mean, mean since the onset (in
     the feature's own units, see :mod:`classifiers.features`) and the shift in reference standard
     deviations.
@@ -169,7 +170,7 @@ class DriftMonitor:
         events = []
         if not window.sane:
             if not self.fault:
-                events.append(Event("sensor fault", window.start_s, window.end_s, self.condition,
+                events.append(Event("sensor fault", window.start_s, window.known_s, self.condition,
                                     reason=window.reason))
                 self._alarm = None
                 self._up[:] = self._down[:] = 0.0
@@ -178,7 +179,7 @@ class DriftMonitor:
             self.fault = False
         label = window.label
         if not self.fault and label != self.condition:
-            events.append(Event("condition", window.start_s, window.end_s, label, self.condition,
+            events.append(Event("condition", window.start_s, window.known_s, label, self.condition,
                                 reason=window.reason if label == UNKNOWN else ""))
             self.condition = label
             self._reset()
@@ -194,7 +195,7 @@ class DriftMonitor:
             self._test(start, end, mean)
         if self._alarm is not None and window.start_s >= self._alarm[0] - 0.25 * self.window_s:
             if self._sustained():
-                events.append(self._drift(window.end_s))
+                events.append(self._drift(window.known_s))
                 self._reset()
             else:  # a transient (an impact, a stall) the rig came back from: no drift
                 self._alarm = None

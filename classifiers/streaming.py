@@ -55,10 +55,7 @@ _MEDIAN_REACH = 2
 
 @dataclass(frozen=True)
 class StreamWindow:
-    """One classified window of a stream (the fields of one row of a ``Classification``).
-
-    ``frames`` are the window's scaled frame features, shape (window_frames, n_features).
-    """
+    """One classified window of a stream (the fields of one row of a ``Classification``)."""
 
     start_s: float
     end_s: float
@@ -69,6 +66,7 @@ class StreamWindow:
     reason: str
     channels: tuple[str, ...]
     sane: bool                  # no sensor-sanity fault and inside the DAQ envelope
+    known_s: float              # time of the last sample the window's frames needed (s)
 
 
 class StreamingClassifier:
@@ -118,6 +116,7 @@ class StreamingClassifier:
         self._frames_done = 0       # frames whose features are computed
         self._frames = np.empty((0, len(bank.scaler_mean_)))  # scaled frames of the open windows
         self._frames_offset = 0     # stream frame index of _frames[0]
+        self._known: list[float] = []  # per frame from _frames_offset on: time of the last sample it needed
         self._open = {}             # window start frame -> log alpha per class, shape (n_classes, n_states)
         self._next_start = 0
         self._missing: tuple[str, ...] | None = None
@@ -240,6 +239,7 @@ class StreamingClassifier:
             end = (stop + MARGIN_FRAMES) * n if stop + MARGIN_FRAMES <= whole else self.rows_
             segment = self._buffer(first * n, end)
             self.noise_ = self._noise_of(end // n)
+            self._known.extend([self._t0 + (end - 1) / self._fs] * (stop - self._frames_done))
             try:
                 raw = frame_features(segment, self.settings, self.bank.floor_, self.noise_)
             except ValueError as exc:
@@ -319,7 +319,7 @@ class StreamingClassifier:
         return StreamWindow(start_s, start_s + W * n / self._fs,
                             UNKNOWN if rejected or unlikely else self.classes[b], self.classes[b], ll,
                             np.exp(log_post), "; ".join(filter(None, notes)), channels,
-                            not (bool(reason) or bool(outside)))
+                            not (bool(reason) or bool(outside)), self._known[start + W - 1 - self._frames_offset])
 
     def _trim(self) -> None:
         """Forget samples and frames no open or future window, frame or noise estimate needs."""
@@ -329,6 +329,7 @@ class StreamingClassifier:
         drop = keep_frame - self._frames_offset
         if drop > 0:
             self._frames = self._frames[drop:]
+            del self._known[:drop]
             self._frames_offset = keep_frame
         keep_sample = min(keep_frame * n - _MEDIAN_REACH, (self._frames_done - MARGIN_FRAMES) * n,
                           self._noise_frames * n)

@@ -118,9 +118,7 @@ class Follower:
         events = []
         for window in windows:
             self.windows_seen += 1
-            for event in self.monitor.add_window(window):
-                event.detected_s = self.stream.t_end_  # what had been read when it was known
-                events.append(event)
+            events += self.monitor.add_window(window)
         return read, events
 
     def recent_rows(self, since_s: float) -> pd.DataFrame:
