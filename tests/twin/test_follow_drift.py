@@ -5,12 +5,14 @@ The files come from the real simulator through the DAQ model (``friction_step.py
 scenario sample spliced at the change, the control spliced to itself); the bank is trained as a
 small ``drilltwin demo`` trains it, on a domain-randomised set (parameters spread by 15 %).
 
-Measured (bank below, seeds 9101): the drift is seen in every class tried, its onset at 88 s for the
-change at 90 s, known 19-21 s after it; the controls raise no alarm (largest CUSUM 0.4-1.1 against
-the threshold 12).  In BB-M and SS-L the label stays; in SS-M and WH-M the bank's label moves to
-SS-H and WH-L (posterior about 0.54 over the neighbour) although the downhole truth of the changed
-rig stays SS-M and WH-M, so the follow reports a change of condition there, not a drift: a 30 %
-friction rise is twice the spread the bank was trained over and crosses its severity boundary.
+Measured (bank below, seeds 9101): the drift is seen in every class tried; in BB-M and SS-L its
+onset is found at 88 s for the change at 90 s and it is known from the data up to 109 s (19 s after
+the change), the label staying; the controls raise no alarm (largest CUSUM 0.4-1.1 against the
+decision interval 20; 15.4 in WH-M, whose lateral spread wanders).  In SS-M and WH-M the bank's
+label moves to SS-H and WH-L (posterior about 0.54 over the neighbour) although the downhole truth
+of the changed rig stays SS-M and WH-M, so the follow reports a change of condition there, not a
+drift: a 30 % friction rise is twice the spread the bank was trained over and crosses its severity
+boundary.  (With the label held, the SS-M file's drift is found with its onset at 88 s too.)
 """
 
 import sys
