@@ -20,19 +20,11 @@ LAYERS = {
     "orchestrator.cosim": 2,  # FMU loading and extraction, the master, CS/ME slaves, isolation
     "orchestrator.system": 3,  # the system spec, SSP, units, vendor replacement, container FMU
     "orchestrator.experiments": 4,  # scenarios, truth, runs, datasets, emulator, monolithic reference
-    "orchestrator.twin": 5,  # the twin and its report
-    "orchestrator.cli": 6,  # the drilltwin command
+    "orchestrator.calibration": 5,  # model updating: sensitivity, posterior, the calibration's files
+    "orchestrator.twin": 6,  # the twin and its report
+    "orchestrator.cli": 7,  # the drilltwin command
 }
 
-#: Cycles between modules not yet broken: each a sorted tuple of the modules on it. Any other fails.
-KNOWN_CYCLES = {
-    # HMMBank.save/load hand the fitted state to model_files, which builds an HMMBank attribute by
-    # attribute: broken when the fitted state becomes one dataclass that model_files reads and writes.
-    ("classifiers.hmm_bank", "classifiers.model_files"),
-    # The linearisation calls the drillstring's force kernel; the model asks it for its stable step and
-    # highest mode: broken when drillstring.py is split into layout, kernels, model and linearisation.
-    ("fmus.physics.drillstring", "fmus.physics.modal"),
-}
 
 
 def _modules() -> dict[str, Path]:
@@ -131,13 +123,8 @@ def _cycles() -> set[tuple[str, ...]]:
     return found
 
 
-def test_no_import_cycles_beyond_the_known_ones():
-    assert _cycles() - KNOWN_CYCLES == set()
-
-
-def test_known_cycles_are_still_cycles():
-    """A broken cycle leaves the table, so the exception cannot outlive its cause."""
-    assert KNOWN_CYCLES <= _cycles()
+def test_no_import_cycles():
+    assert _cycles() == set()
 
 
 def test_no_private_names_imported_across_modules():
