@@ -750,7 +750,7 @@ class HMMBank:
         if len(runs) != len(y):
             raise ValueError(f"{len(runs)} calibration runs but {len(y)} labels")
         names = list(run_names) if run_names is not None else [f"calibration run {i}" for i in range(len(runs))]
-        window_frames, _ = self._window_frames(None, None)
+        window_frames, _ = self.frames_per_window(None, None)
         avg_ll = {absent: [] for absent in CHANNEL_SUBSETS}
         y_idx = []
         for i, df in enumerate(runs):
@@ -880,7 +880,9 @@ class HMMBank:
     def _check_fitted(self) -> None:
         self._state()
 
-    def _window_frames(self, window_s: float | None, hop_s: float | None) -> tuple[int, int]:
+    def frames_per_window(self, window_s: float | None, hop_s: float | None) -> tuple[int, int]:
+        """Frames in a window of ``window_s`` and in a hop of ``hop_s`` (default: the bank's window,
+        a quarter of it); ValueError if either is shorter than a frame."""
         settings = FrameSettings(self.frame_s)
         window_s = self.window_s if window_s is None else window_s
         hop_s = window_s / 4 if hop_s is None else hop_s
@@ -919,7 +921,7 @@ class HMMBank:
         self._check_fitted()
         table = check_measurements(df, source)
         try:
-            window_frames, hop_frames = self._window_frames(window_s, hop_s)
+            window_frames, hop_frames = self.frames_per_window(window_s, hop_s)
         except ValueError as exc:
             raise InputError(f"{source}: {exc}") from exc
         return self._classify_table(table, window_frames, hop_frames, source)
@@ -985,6 +987,13 @@ class HMMBank:
     def models_(self) -> list[GMMHMM]:
         """The class models, scoring-ready, in ``classes_`` order."""
         return self._models_for(())
+
+    def window_log_likelihood(self, frames: np.ndarray, absent: tuple[str, ...] = ()) -> np.ndarray:
+        """Average log-likelihood per frame (nats) of one window under each class model, shape
+        (n_classes,): ``frames`` scaled (:meth:`scale_frames`), shape (n_frames, n_features), the
+        features of the ``absent`` channels marginalised out."""
+        keep = _kept_features(absent)
+        return _average_log_likelihood(self._models_for(absent), frames[:, keep], np.array([0]), len(frames))[0]
 
     def _models_for(self, absent: tuple[str, ...]) -> list[GMMHMM]:
         """Class models with the features of the ``absent`` channels marginalised out.

@@ -37,7 +37,7 @@ from threadpoolctl import threadpool_limits
 
 from classifiers import calibration
 from classifiers.features import FrameSettings, frame_features, white_noise_rms
-from classifiers.hmm_bank import HMMBank, _average_log_likelihood, _kept_features, _log_sum_exp
+from classifiers.hmm_bank import HMMBank
 from classifiers.labels import UNKNOWN
 from classifiers.measurements import CHANNELS, check_measurements
 from classifiers.sanity import window_statistics
@@ -93,11 +93,10 @@ class StreamingClassifier:
 
     def __init__(self, bank: HMMBank, window_s: float | None = None, hop_s: float | None = None,
                  source: str = "input"):
-        bank._check_fitted()
         self.bank = bank
         self.source = source
         try:
-            self.window_frames, self.hop_frames = bank._window_frames(window_s, hop_s)
+            self.window_frames, self.hop_frames = bank.frames_per_window(window_s, hop_s)
         except ValueError as exc:
             raise InputError(f"{source}: {exc}") from exc
         self.settings = FrameSettings(bank.frame_s)
@@ -244,7 +243,7 @@ class StreamingClassifier:
                 raw = frame_features(segment, self.settings, self.bank.floor_, self.noise_)
             except ValueError as exc:
                 raise InputError(f"{self.source}: {exc}") from exc
-            out.append(self.bank._scale(raw[self._frames_done - first: stop - first]))
+            out.append(self.bank.scale_frames(raw[self._frames_done - first: stop - first]))
             times.append(self._t0 + np.arange(self._frames_done, stop) * n / self._fs)
             self._frames_done = stop
         if not out:
@@ -267,7 +266,7 @@ class StreamingClassifier:
             if alpha is None:
                 self._open[s] = self._log_start + log_b
             else:
-                self._open[s] = _log_sum_exp(alpha[:, :, None] + self._log_trans, axis=1)[:, 0, :] + log_b
+                self._open[s] = np.logaddexp.reduce(alpha[:, :, None] + self._log_trans, axis=1) + log_b
             if index - s + 1 == self.window_frames:
                 done.append(s)
         return [self._complete(s) for s in done]
@@ -295,11 +294,10 @@ class StreamingClassifier:
             threshold = np.full(n_classes, -np.inf)
         else:
             if absent or alpha is None:
-                keep = _kept_features(absent)
                 frames = self._frames[start - self._frames_offset: start - self._frames_offset + W]
-                ll = _average_log_likelihood(bank._models_for(absent), frames[:, keep], np.array([0]), W)[0]
+                ll = bank.window_log_likelihood(frames, absent)
             else:
-                ll = _log_sum_exp(alpha, axis=1)[:, 0] / W
+                ll = np.logaddexp.reduce(alpha, axis=1) / W
             cal = bank.calibration_[absent]
             log_post = calibration.log_posteriors(ll[None, :], cal.temperature, cal.posterior_floor)[0]
             threshold = cal.ll_threshold
