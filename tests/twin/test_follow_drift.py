@@ -12,7 +12,9 @@ decision interval 20; 15.4 in WH-M, whose lateral spread wanders).  In SS-M and 
 label moves to SS-H and WH-L (posterior about 0.54 over the neighbour) although the downhole truth
 of the changed rig stays SS-M and WH-M, so the follow reports a change of condition there, not a
 drift: a 30 % friction rise is twice the spread the bank was trained over and crosses its severity
-boundary.  (With the label held, the SS-M file's drift is found with its onset at 88 s too.)
+boundary.  (With the label held, the SS-M file's drift is found with its onset at 88 s too.)  The
+WH-M bank also flickers to WH-L for a window or two on the control, without any change.
+Runtime: 763 s on a loaded machine, 536 s of it the training set and the bank.
 """
 
 import sys
@@ -36,8 +38,8 @@ pytestmark = pytest.mark.slow
 SEED = 9101
 CHANGE_S, AFTER_S = 90.0, 40.0
 
-LABEL_MOVES = pytest.mark.xfail(strict=True, reason="the bank labels the changed rig the next severity "
-                                                    "(downhole truth unchanged): reported as a change of condition")
+LABEL_MOVES = pytest.mark.xfail(strict=True, reason="the bank's label of this class moves to the next severity "
+                                                    "(downhole truth unchanged): a change of condition is reported")
 
 
 @pytest.fixture(scope="module")
