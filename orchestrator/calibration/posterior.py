@@ -1,0 +1,101 @@
+"""The posterior of the determined parameters: a regression surrogate of the statistics, sampled by emcee.
+
+Each evaluation costs seconds of co-simulation, so the posterior is not sampled on the simulator
+itself (ABC-SMC needs thousands of evaluations per population in twenty dimensions).  Instead a
+quadratic ridge regression of every statistic on the screened parameters (scaled to ``[0, 1]`` over
+their priors) is fitted to the evaluations made so far, and emcee's affine-invariant ensemble
+samples the posterior it implies:
+
+    log p(u | s) = -1/2 sum_j ((s_j - f_j(u)) / sigma_j)^2,  u in [0, 1]^d (the uniform prior),
+
+with ``sigma_j^2`` the statistic's scale (chaos noise and acquisition floor) plus the surrogate's
+residual variance (what the undetermined parameters, the seed and the regression leave).  Each
+round of the calibration simulates draws of this posterior and refits the surrogate with weights
+that favour points near it (:func:`local_weights`), so the regression need only hold locally.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Surrogate:
+    """Quadratic (or linear, when the points are too few) ridge regression of statistics on ``u``.
+
+    Fitted attributes end in ``_``: ``degree_``, ``residual_`` (weighted residual rms of each
+    statistic, shape (n_statistics,)).
+    """
+
+    alpha: float = 1e-6
+
+    def fit(self, u: np.ndarray, y: np.ndarray, weights: np.ndarray | None = None) -> "Surrogate":
+        from sklearn.linear_model import Ridge
+        from sklearn.preprocessing import PolynomialFeatures
+
+        u = np.atleast_2d(np.asarray(u, float))
+        w = np.ones(len(u)) if weights is None else np.asarray(weights, float)
+        n_eff = w.sum() ** 2 / np.sum(w**2)
+        d = u.shape[1]
+        self.degree_ = 2 if n_eff >= 2 * (1 + d + d * (d + 1) // 2) else 1
+        self.features_ = PolynomialFeatures(self.degree_, include_bias=False).fit(u)
+        x = self.features_.transform(u)
+        self.mean_ = np.average(y, axis=0, weights=w)
+        self.regression_ = Ridge(alpha=self.alpha).fit(x, y - self.mean_, sample_weight=w)
+        resid = y - self.predict(u)
+        dof = max(n_eff - x.shape[1] - 1, 1.0)
+        self.residual_ = np.sqrt(np.sum(w[:, None] * resid**2, axis=0) / w.sum() * n_eff / dof)
+        return self
+
+    def predict(self, u: np.ndarray) -> np.ndarray:
+        """Statistics at ``u``, shape (n_points, n_statistics)."""
+        return self.regression_.predict(self.features_.transform(np.atleast_2d(u))) + self.mean_
+
+
+def log_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray):
+    """The vectorised log posterior ``f(u)`` of points ``u`` (shape (n, d)) emcee samples."""
+
+    def f(u):
+        u = np.atleast_2d(u)
+        inside = np.all((u >= 0.0) & (u <= 1.0), axis=1)
+        r = (surrogate.predict(np.clip(u, 0.0, 1.0)) - observed) / sigma
+        return np.where(inside, -0.5 * np.sum(r**2, axis=1), -np.inf)
+
+    return f
+
+
+def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray, dim: int, seed: int,
+                     start: np.ndarray | None = None, steps: int = 1500, keep: int = 2000) -> np.ndarray:
+    """``keep`` draws of the posterior in ``[0, 1]^dim`` (emcee, burn-in of a third of ``steps`` dropped)."""
+    import emcee
+
+    rng = np.random.default_rng(seed)
+    walkers = max(4 * dim, 24)
+    logp = log_posterior(surrogate, observed, sigma)
+    # Start the walkers at the best of a space-filling cloud, spread a little around it.
+    cloud = rng.uniform(size=(4000, dim)) if start is None else np.vstack([start, rng.uniform(size=(2000, dim))])
+    best = cloud[np.argsort(logp(cloud))[-walkers:]]
+    p0 = np.clip(best + 0.01 * rng.standard_normal(best.shape), 0.0, 1.0)
+    sampler = emcee.EnsembleSampler(walkers, dim, logp, vectorize=True)
+    sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()  # reproducible moves
+    sampler.run_mcmc(p0, steps, progress=False)
+    chain = sampler.get_chain(discard=steps // 3, flat=True)
+    return chain[rng.choice(len(chain), size=min(keep, len(chain)), replace=False)]
+
+
+def local_weights(u: np.ndarray, posterior: np.ndarray, width: float = 3.0, min_points: int = 0) -> np.ndarray:
+    """Weights of the points ``u`` for a local fit around ``posterior`` (draws): a Gaussian in their
+    Mahalanobis distance under the draws' covariance, ``width`` of its standard deviations wide,
+    widened until the effective number of points reaches ``min_points``."""
+    mean = posterior.mean(axis=0)
+    cov = np.atleast_2d(np.cov(posterior, rowvar=False)) + 1e-6 * np.eye(posterior.shape[1])
+    inv = np.linalg.inv(cov)
+    dev = u - mean
+    d2 = np.einsum("ij,jk,ik->i", dev, inv, dev)
+    while True:
+        w = np.exp(-0.5 * d2 / width**2)
+        if w.sum() ** 2 / max(np.sum(w**2), 1e-300) >= min(min_points, len(u)) or width > 1e3:
+            return w
+        width *= 1.5
