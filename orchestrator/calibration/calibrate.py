@@ -11,7 +11,8 @@ The budget of evaluations is spent in three steps:
    draws of the current posterior (the undetermined parameters from their prior) and refits the
    surrogate around it.  The last round's draws give the fit's band.
 
-A screened parameter whose 90 % posterior interval stays wider than :data:`IDENTIFIED_WIDTH` of its
+The distance's scales are widened by the best point's misfit when the model cannot reach the
+measurement (:func:`misfit`).  A screened parameter whose 90 % posterior interval stays wider than :data:`IDENTIFIED_WIDTH` of its
 prior's is reported undetermined too: the statistics move with it, but only jointly with others.
 """
 
@@ -93,6 +94,18 @@ def check_parameters(names, known) -> None:
 
 def _prior_quantile(p: Prior, q: float) -> float:
     return p.low + q * (p.high - p.low)
+
+
+def misfit(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray, draws: np.ndarray | None) -> float:
+    """How much wider than ``sigma`` the misfit of the best surrogate point is (at least 1): the
+    square root of its chi-square per statistic (Birge's ratio).  A model that cannot reach the
+    measurement (its form differs from the rig's) gets correspondingly wider intervals instead of
+    confidently wrong ones."""
+    rng = np.random.default_rng(0)
+    d = surrogate.features_.n_features_in_
+    cloud = rng.uniform(size=(4000, d)) if draws is None else np.vstack([draws, rng.uniform(size=(2000, d))])
+    chi2 = np.min(np.sum(((surrogate.predict(cloud) - observed) / sigma) ** 2, axis=1))
+    return float(max(1.0, np.sqrt(chi2 / len(observed))))
 
 
 def calibrate(model: Model, parameters: list, observed, budget: int = 240, statistics: tuple | None = None,
@@ -184,6 +197,7 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
             w = None if draws is None else local_weights(u, draws, min_points=3 * (len(active) + 1))
             surrogate.fit(u, y_all, w)
             sigma = np.sqrt(scale**2 + surrogate.residual_**2)
+            sigma = sigma * misfit(surrogate, y_obs, sigma, draws)
             draws = sample_posterior(surrogate, y_obs, sigma, len(active), seed + r,
                                      start=None if r == 0 else draws[:200])
             if r == ROUNDS:

@@ -46,6 +46,8 @@ class Model:
         calibrated (initial conditions of a chaotic system), drawn per evaluation from its seed.
     settings : SolverSettings or None
         Communication step and output interval (the system's own when None).
+    columns : tuple of str or None
+        The table's column of each ``record`` item (default: its name, a pair joined by ``.``).
     """
 
     system: SystemSpec
@@ -55,9 +57,11 @@ class Model:
     values: dict = field(default_factory=dict)
     nuisance: Callable | None = None
     settings: SolverSettings | None = None
+    columns: tuple | None = None
 
-    def column(self, key) -> str:
-        return key if isinstance(key, str) else ".".join(key)
+    def names(self) -> list:
+        """The table's column of each recorded signal."""
+        return list(self.columns or (k if isinstance(k, str) else ".".join(k) for k in self.record))
 
     def run_values(self, theta: dict, seed: int) -> dict:
         """Values of the evaluation of ``theta`` (``{"component.parameter": value}``) with ``seed``."""
@@ -86,7 +90,7 @@ class Model:
             finally:
                 if own:
                     master.close()
-        return pd.DataFrame({"time": result.time, **{self.column(k): result[k] for k in self.record}})
+        return pd.DataFrame({"time": result.time, **{c: result[k] for c, k in zip(self.names(), self.record)}})
 
     def key(self) -> str:
         """Hash of everything but the parameters and seed that decides an evaluation's result."""
@@ -96,7 +100,7 @@ class Model:
         doc = {"fmus": {n: file_sha256(p) for n, p in sorted(s.components.items())},
                "connections": [repr(c) for c in s.connections], "values": s.values,
                "aliases": repr(s.aliases), "outputs": repr(s.outputs), "inputs": repr(s.inputs),
-               "record": [self.column(k) for k in self.record], "statistics": repr(self.statistics),
+               "record": [repr(k) for k in self.record], "columns": self.names(), "statistics": repr(self.statistics),
                "duration": self.duration, "fixed": self.values, "nuisance": repr(self.nuisance),
                "settings": repr(self.settings or s.settings)}
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:20]

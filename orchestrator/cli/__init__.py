@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "orchestrator.cli.commands",
     "orchestrator.cli.ssp_cli",
     "orchestrator.cli.cache_cli",
+    "orchestrator.cli.calibrate_cli",
     "classifiers.cli",
     "fatigue.cli",
 )

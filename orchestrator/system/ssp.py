@@ -193,6 +193,35 @@ def _parameter_set(comp: str, info: FmuInfo, values: dict, version: str = "1.0")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True), used
 
 
+def parameter_set(spec: SystemSpec, values: dict, name: str = "parameters", version: str = "1.0") -> bytes:
+    """An SSP parameter set (.ssv) giving ``values`` (``{component: {parameter: value}}``, our names:
+    a system input's built-in name and a replaced component's contract names are converted onto the
+    variables that play them) to ``spec``'s components, each named ``component.parameter`` as a
+    parameter binding on the system addresses them; units from the FMUs."""
+    converted = replace(spec, values={}).with_values(values).values
+    used = {}
+    root = ET.Element(_q("ssv:ParameterSet"), version=version, name=name)
+    params = ET.SubElement(root, _q("ssv:Parameters"))
+    for comp, vals in converted.items():
+        if comp not in spec.components:
+            raise InputError(f"no component {comp!r} in the system{close_names(comp, spec.components)}")
+        info = load_fmu(spec.components[comp])
+        for var, value in vals.items():
+            if var not in info.variables:
+                info.vr(var)  # raises, with close names
+            v = info.variables[var]
+            if not _settable(v):
+                raise InputError(f"{comp}.{var} is {a_or_an(v.causality)} {v.variability or ''} variable: a parameter set cannot give it a value")
+            p = ET.SubElement(params, _q("ssv:Parameter"), name=f"{comp}.{var}")
+            unit = _variable_unit(v) if v.type in _FLOAT_TAGS else None
+            if unit:
+                used[unit] = resolve(unit, _fmu_units(info), f"{comp}.{var}")
+            _type_element(p, "ssv", v.type, value, unit, version)
+    _units_element(root, "ssv:Units", used)
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
 def _fmu_entries(spec: SystemSpec) -> dict:
     """Component -> archive path of its FMU; equal files stored once, clashing names disambiguated."""
     by_sha, names, entries = {}, set(), {}

@@ -1,0 +1,182 @@
+"""The drillstring rig as a calibration problem: its priors, its nuisance and its model.
+
+What a rig is uncertain about, by default (:func:`rig_parameters`):
+
+* its operating point: every value the condition's scenario sets and varies (supply voltage,
+  weight on bit, cam step), uniform over the scenario's variation (three standard deviations, or
+  its ``uniform`` range);
+* its physical parameters: those the emulator shifts (:data:`orchestrator.experiments.emulate.SHIFTED`
+  and the cam step), uniform over +-:data:`SHIFT` of their value, as the emulator draws them; a
+  parameter the scenario also varies gets the hull of both ranges.
+
+The scenario's other variation (the cam phase, the initial lateral disturbance) is the run's
+nuisance: drawn per evaluation from its seed, as the chaos a measurement cannot pin down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fmus.errors import InputError
+
+from .calibrate import Parameter
+from .evaluation import Model
+from .result import Prior, split_name
+from .statistics import DrillstringStatistics
+
+#: Relative prior half-width of a physical parameter (the emulator's largest shift).
+SHIFT = 0.15
+#: Prior half-width of a scenario's normal or relative variation, in its standard deviations.
+VARIATION_SIGMAS = 3.0
+
+
+@dataclass(frozen=True)
+class _Settable:
+    name: str
+    default: float
+    unit: str
+
+
+def _defaults() -> dict:
+    """Every parameter and system input of the built-in rig, by ``component.parameter``."""
+    from fmus.physics import ports
+    from fmus.signals import INPUTS
+
+    out = {f"{c.instance}.{p.name}": _Settable(p.name, p.default, p.unit) for c in ports.COMPONENTS
+           for p in c.parameters}
+    out.update({".".join(s.source): _Settable(s.source[1], 0.0, s.unit) for s in INPUTS})
+    return out
+
+
+def shifted_names() -> tuple:
+    """``component.parameter`` of every parameter the emulator shifts, the cam step last."""
+    from orchestrator.experiments.emulate import SHIFTED
+
+    return tuple(f"{c}.{p}" for c, p in SHIFTED) + ("drillstring.cam_step",)
+
+
+def parameter_prior(scenario, name: str) -> Prior | None:
+    """The prior of ``name`` in ``scenario``'s condition; None when its value is zero (no relative
+    range: the parameter is not calibrated, e.g. the cam step on a flat base)."""
+    defaults = _defaults()
+    spec = scenario.variation.get(name)
+    base = scenario.operating.get(name, defaults[name].default if name in defaults else None)
+    lows, highs = [], []
+    if spec is not None:
+        (kind, arg), = spec.items()
+        if kind == "normal":
+            lows.append(base - VARIATION_SIGMAS * float(arg)), highs.append(base + VARIATION_SIGMAS * float(arg))
+        elif kind == "relative":
+            half = VARIATION_SIGMAS * float(arg) * abs(base)
+            lows.append(base - half), highs.append(base + half)
+        else:
+            lows.append(float(arg[0])), highs.append(float(arg[1]))
+    if spec is None or name in shifted_names():
+        ref = [base] if spec is None else [lows[0], highs[0]]
+        lows.append(min(ref) - SHIFT * abs(min(ref))), highs.append(max(ref) + SHIFT * abs(max(ref)))
+    low, high = min(lows), max(highs)
+    if name == "motor.eta":
+        high = min(high, 1.0)
+    if not high > low:
+        return None
+    nominal = base if spec is None or "uniform" not in spec else 0.5 * (float(spec["uniform"][0]) + float(spec["uniform"][1]))
+    return Prior(float(nominal), float(low), float(high))
+
+
+def rig_parameters(scenario, names=None) -> tuple[list, list]:
+    """The parameters to calibrate in ``scenario``'s condition and the names left out (zero value).
+
+    ``names`` (``component.parameter`` strings) replaces the default list: the scenario's varied
+    operating values, then :func:`shifted_names`.  An unknown name is an InputError listing close ones.
+    """
+    from .calibrate import check_parameters
+
+    defaults = _defaults()
+    if names is None:
+        operating = [k for k in scenario.operating if k in scenario.variation]
+        names = operating + [n for n in shifted_names() if n not in operating]
+    else:
+        for n in names:
+            split_name(n)
+        check_parameters(names, list(defaults))
+        if any(defaults[n].name == "n_segments" for n in names):
+            raise InputError("drillstring.n_segments is the model's form, not a calibrated parameter")
+    out, left = [], []
+    for n in names:
+        prior = parameter_prior(scenario, n)
+        if prior is None:
+            left.append(n)
+        else:
+            out.append(Parameter(n, prior, defaults[n].unit))
+    return out, left
+
+
+@dataclass(frozen=True)
+class ScenarioNuisance:
+    """The run-to-run variation of ``scenario`` outside the calibrated ``parameters``, from a seed."""
+
+    scenario: object
+    parameters: tuple
+
+    def __call__(self, seed: int) -> dict:
+        from .result import nested
+
+        flat = {f"{c}.{p}": v for c, vals in self.scenario.sample(seed).items() for p, v in vals.items()}
+        return nested({k: v for k, v in flat.items() if k in self.scenario.variation and k not in self.parameters})
+
+
+def rig_model(system, scenario, parameters: list, duration: float, n_segments: int | None = None) -> Model:
+    """The drillstring model of ``scenario``'s condition: its surface measurements recorded for
+    ``duration`` [s] and reduced by :class:`DrillstringStatistics`, the scenario's operating values
+    under the calibrated ones (``n_segments`` sets the model's form)."""
+    from fmus.signals import MEASUREMENTS
+
+    from .result import nested
+
+    values = nested(scenario.operating)
+    if n_segments is not None:
+        values.setdefault("drillstring", {})["n_segments"] = int(n_segments)
+    record = tuple(s.name if s.name in system.outputs else s.source for s in MEASUREMENTS)
+    return Model(system, record, DrillstringStatistics(scenario.settle), float(duration), values,
+                 ScenarioNuisance(scenario, tuple(p.name for p in parameters)),
+                 columns=tuple(s.name for s in MEASUREMENTS))
+
+
+#: Default evaluations of a rig's calibration (about 10 CPU-minutes for a 30 s measurement).
+DEFAULT_BUDGET = 240
+
+
+def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAULT_BUDGET,
+                  duration: float | None = None, workers: int | None = None, scheduler: str | None = None,
+                  seed: int = 0, progress: bool = False, cache=None, n_segments: int | None = None,
+                  source: dict | None = None):
+    """Calibrate the rig that measured ``table`` (a checked measurement table) in ``scenario``'s condition.
+
+    ``names`` chooses the parameters (default :func:`rig_parameters`); each evaluation simulates
+    ``duration`` [s] (default: the measurement's span).  Returns (calibration, study, model); the
+    model's ``values`` are the condition's operating point the calibration starts from.
+    """
+    from orchestrator.system.spec import builtin_system
+
+    from .calibrate import calibrate, plan
+    from .evaluation import Evaluator, default_cache
+    from .statistics import STATISTICS
+
+    system = system or builtin_system()
+    observed = DrillstringStatistics(scenario.settle)(table)  # a table too short fails here, before any run
+    parameters, left = rig_parameters(scenario, names)
+    plan(budget, len(parameters), True)
+    if duration is None:
+        t = table["time"].to_numpy(float)
+        duration = float(round(t[-1] - t[0], 6))
+    model = rig_model(system, scenario, parameters, duration, n_segments)
+    with Evaluator(model, cache=default_cache() if cache is None else cache, workers=workers, scheduler=scheduler,
+                   progress=progress, budget=budget) as ev:
+        calibration, study = calibrate(model, parameters, observed, budget, STATISTICS, ev, seed,
+                                       scenario.name, source)
+    study["not_calibrated"] = left
+    if n_segments is not None:
+        from dataclasses import replace
+
+        calibration = replace(calibration, n_segments=int(n_segments))
+    return calibration, study, model
