@@ -59,3 +59,34 @@ def test_motor_parameters_recovered_within_one_percent(tmp_path):
         assert e.identifiable
         assert abs(e.median / TRUE[e.name] - 1) < 0.01
         assert e.q05 <= TRUE[e.name] <= e.q95
+
+
+@pytest.fixture(scope="module")
+def motor_model(tmp_path_factory):
+    fmu = vendor_build.build_vendor_motor(tmp_path_factory.mktemp("motor"), "cs")
+    system = SystemSpec(components={"motor": fmu}, connections=(),
+                        values={"motor": {"U_supply": 12.0, "T_load": 0.5}},
+                        settings=SolverSettings(step_size=1e-4), stop_time=0.1)
+    return Model(system, RECORD, step_response, duration=0.03)
+
+
+def test_evaluations_are_cached_and_resume(motor_model, tmp_path):
+    thetas = [{"motor.Ra": r} for r in (0.9, 1.0, 1.1)]
+    with Evaluator(motor_model, cache=tmp_path, workers=1) as ev:
+        first = ev(thetas[:2], [0, 0])
+        assert ev.simulated == 2
+        both = ev(thetas, [0, 0, 0])  # an interrupted calibration asks again: only the new one runs
+        assert ev.simulated == 3 and ev.count == 5
+    pd.testing.assert_frame_equal(both.iloc[:2], first)
+    assert both["speed"].is_monotonic_decreasing  # more armature resistance, less speed at the same load
+
+
+def test_dask_scheduler_gives_the_local_results(motor_model, tmp_path):
+    from distributed import LocalCluster
+
+    thetas = [{"motor.Kt": k} for k in (0.036, 0.04, 0.044)]
+    local = Evaluator(motor_model, workers=1)(thetas, [0, 0, 0])
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with Evaluator(motor_model, scheduler=cluster.scheduler_address) as ev:
+            remote = ev(thetas, [0, 0, 0])
+    pd.testing.assert_frame_equal(local, remote)

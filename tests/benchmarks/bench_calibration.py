@@ -1,0 +1,154 @@
+"""Benchmark of `drilltwin calibrate` against assets whose truth is known (issue 16, acceptance).
+
+For each case, an emulated rig (:func:`orchestrator.experiments.emulate.emulate`: 12 segments
+against the model's 9, every shifted parameter and the cam step off by up to 15 %, the paper's DAQ)
+on a seed no test or training set uses is measured for ``--duration`` seconds and calibrated with
+the default budget.  Printed, per case and parameter: the calibrated median against the emulator's
+true value and whether the 5-95 % interval covers it; then the error of every identifiable
+parameter (target <= 5 %), the coverage over all (case, parameter) pairs (target >= 90 %), and the
+wall and CPU time per calibration (target <= 10 min on 2 cores; CPU is the process's and its
+workers').  ``--recovery`` adds the recovery test: data simulated by the calibrated model itself
+(its own form, no DAQ) at parameters drawn from the priors, identifiable ones recovered within 1 %.
+
+``--work DIR`` keeps, per case, ``DIR/<case>/meas.csv`` (the measurement), ``loads.csv`` (the
+emulated rig's true bit-joint loads), ``rig.json`` (its true ``{"component.parameter": value}``)
+and ``calibration/`` (the calibration directory), for the twin's end-to-end check to reuse.
+
+    python tests/benchmarks/bench_calibration.py --work /tmp/bench-cal [--cases SS-M,BB-M,WH-L]
+        [--duration 30] [--budget 240] [--workers 2] [--recovery SS-M]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: First seed of the benchmark's emulated rigs: far above the seeds tests and datasets use.
+SEED_BASE = 916_000
+
+
+def cpu_seconds() -> float:
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def flat(values: dict) -> dict:
+    return {f"{c}.{p}": float(v) for c, vals in values.items() for p, v in vals.items()}
+
+
+def run_case(name: str, seed: int, table, truth: dict, args, work: Path | None, recovery: bool):
+    from orchestrator.calibration.files import write_calibration
+    from orchestrator.calibration.rig import calibrate_rig
+    from orchestrator.experiments.scenarios import get_scenario
+    from orchestrator.system.spec import builtin_system
+
+    scenario = get_scenario(name)
+    system = builtin_system()
+    wall, cpu = time.time(), cpu_seconds()
+    cal, study, model = calibrate_rig(table, scenario, system, None, args.budget, args.duration, args.workers,
+                                      args.scheduler, seed=seed, progress=args.progress,
+                                      source={"case": name, "seed": seed, "recovery": recovery})
+    wall, cpu = time.time() - wall, cpu_seconds() - cpu
+    if work is not None:
+        write_calibration(work / "calibration", cal, system, model.values,
+                          {**study["sensitivity"], "evaluations": study["evaluations"]})
+    rows = []
+    for e in cal.estimates:
+        true = truth[e.name]
+        rows.append({"case": name + (" (recovery)" if recovery else ""), "parameter": e.name,
+                     "identifiable": e.identifiable, "true": true, "median": e.median, "q05": e.q05,
+                     "q95": e.q95, "error": e.median / true - 1.0, "covered": bool(e.q05 <= true <= e.q95),
+                     "strength": study["sensitivity"]["strength"][e.name]})
+    return rows, {"case": name, "recovery": recovery, "wall_s": wall, "cpu_s": cpu,
+                  "evaluations": study["evaluations"], "simulated": study["simulated_runs"],
+                  "distance": cal.fit["distance"]}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--cases", default="SS-M,BB-M,WH-L", help="conditions, comma-separated (default the issue's three)")
+    parser.add_argument("--duration", type=float, default=30.0, help="measurement length [s] (default 30)")
+    parser.add_argument("--budget", type=int, default=None, help="evaluations per calibration (default: calibrate's)")
+    parser.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    parser.add_argument("--scheduler", default=None, help="a Dask scheduler's address instead of local workers")
+    parser.add_argument("--recovery", default="", help="conditions of the recovery test (simulated, no DAQ), comma-separated")
+    parser.add_argument("--work", type=Path, default=None, help="keep every case's measurement, truth and calibration here")
+    parser.add_argument("--progress", action="store_true", help="draw the budget's progress bar")
+    args = parser.parse_args(argv)
+
+    from orchestrator.calibration.rig import DEFAULT_BUDGET, rig_parameters
+    from orchestrator.experiments.emulate import emulate
+    from orchestrator.experiments.scenarios import get_scenario
+
+    args.budget = args.budget or DEFAULT_BUDGET
+    rows, runs = [], []
+    for k, name in enumerate([c for c in args.cases.split(",") if c]):
+        seed = SEED_BASE + k
+        work = args.work / name if args.work else None
+        table, run = emulate(get_scenario(name), seed, args.duration)
+        truth = flat(run.values)
+        if work is not None:
+            work.mkdir(parents=True, exist_ok=True)
+            table.to_csv(work / "meas.csv", index=False)
+            run.loads.to_csv(work / "loads.csv", index=False)
+            (work / "rig.json").write_text(json.dumps(truth, indent=2))
+        r, info = run_case(name, seed, table, truth, args, work, False)
+        rows += r
+        runs.append(info)
+        print(json.dumps(info), flush=True)
+    for k, name in enumerate([c for c in args.recovery.split(",") if c]):
+        from orchestrator.calibration.rig import rig_model
+        from orchestrator.system.spec import builtin_system
+
+        scenario = get_scenario(name)
+        params, _ = rig_parameters(scenario)
+        rng = np.random.default_rng(SEED_BASE + 100 + k)
+        theta = {p.name: float(rng.uniform(p.prior.low, p.prior.high)) for p in params}
+        model = rig_model(builtin_system(), scenario, params, args.duration)
+        seed = SEED_BASE + 100 + k
+        table = model.simulate(theta, seed)
+        work = args.work / f"{name}-recovery" if args.work else None
+        if work is not None:
+            work.mkdir(parents=True, exist_ok=True)
+            table.to_csv(work / "meas.csv", index=False)
+            (work / "rig.json").write_text(json.dumps(theta, indent=2))
+        r, info = run_case(name, seed, table, theta, args, work, True)
+        rows += r
+        runs.append(info)
+        print(json.dumps(info), flush=True)
+
+    print(f"\n{'case':18s} {'parameter':36s} {'id':>3s} {'true':>11s} {'median':>11s} {'5 %':>11s} {'95 %':>11s} "
+          f"{'error':>7s} cover")
+    for r in rows:
+        print(f"{r['case']:18s} {r['parameter']:36s} {'yes' if r['identifiable'] else 'no':>3s} {r['true']:11.4g} "
+              f"{r['median']:11.4g} {r['q05']:11.4g} {r['q95']:11.4g} {100 * r['error']:+6.1f}% "
+              f"{'yes' if r['covered'] else 'NO'}")
+    emulated = [r for r in rows if "recovery" not in r["case"]]
+    recovered = [r for r in rows if "recovery" in r["case"]]
+    for label, group, target in (("emulated rigs", emulated, 0.05), ("recovery (no DAQ)", recovered, 0.01)):
+        if not group:
+            continue
+        ident = [r for r in group if r["identifiable"]]
+        worst = max((abs(r["error"]) for r in ident), default=float("nan"))
+        within = sum(abs(r["error"]) <= target for r in ident)
+        coverage = np.mean([r["covered"] for r in group])
+        print(f"\n{label}: {len(ident)} identifiable (case, parameter) pairs of {len(group)}; {within} within "
+              f"{100 * target:.0f} % (largest error {100 * worst:.1f} %); 90 % intervals cover the truth in "
+              f"{100 * coverage:.0f} % of the pairs")
+    for info in runs:
+        print(f"{info['case']:8s}{' recovery' if info['recovery'] else '         '} wall {info['wall_s'] / 60:5.1f} min, "
+              f"CPU {info['cpu_s'] / 60:5.1f} min, {info['evaluations']} evaluations ({info['simulated']} simulated), "
+              f"fit distance {info['distance']:.2f}")
+    if args.work:
+        (args.work / "benchmark.json").write_text(json.dumps({"rows": rows, "runs": runs}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
