@@ -93,3 +93,28 @@ def test_bad_input_is_one_line_exit_2_and_leaves_dir_untouched(measured, capsys,
     assert "\n" not in err and message in err, err
     assert sorted(p.name for p in out.iterdir()) == ["calibration.json"]
     assert (out / "calibration.json").read_text() == '{"old": true}'
+
+
+@pytest.fixture(scope="module")
+def bank(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bank")
+    assert main(["dataset", "--out", str(root / "data"), "--runs-per-class", "2", "--duration", "8",
+                 "--classes", "SS-M", "NORMAL", "--workers", "1"]) == 0
+    assert main(["train", "--data", str(root / "data"), "--out", str(root / "model"), "--window", "4",
+                 "--restarts", "1", "--iter", "10", "--states", "2"]) == 0
+    return root / "model"
+
+
+@pytest.mark.slow  # trains a classifier bank: about 30 s of CPU
+def test_unknown_measurement_has_no_condition_to_calibrate_in(measured, bank, capsys):
+    import pandas as pd
+
+    root, _ = measured
+    flat = pd.read_csv(root / "meas.csv")
+    flat[["axial_acceleration", "motor_current"]] = 0.0  # two dead channels: out of distribution
+    flat.to_csv(root / "flat.csv", index=False)
+    out = root / "unknown"
+    code = main(["calibrate", "--input", str(root / "flat.csv"), "--model", str(bank), "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and "UNKNOWN" in err and "no condition to calibrate in" in err, err
+    assert not out.exists()
