@@ -80,7 +80,7 @@ def _table() -> tuple[Statistic, ...]:
     out = [Statistic("current.mean", "A", 0.003, 0.01), Statistic("current.log_std", "log10 A", 0.01),
            Statistic("current.q05", "A", 0.003, 0.01), Statistic("current.q95", "A", 0.003, 0.01),
            Statistic("speed.mean", "rad/s", 0.03, 0.01), Statistic("speed.log_std", "log10 rad/s", 0.01),
-           Statistic("speed.q05", "rad/s", 0.05), Statistic("speed.q95", "rad/s", 0.05),
+           Statistic("speed.q05", "rad/s", 0.05, 0.01), Statistic("speed.q95", "rad/s", 0.05, 0.01),
            Statistic("speed.stuck", "1", 0.01), Statistic("speed.log_f", "log10 Hz", 0.01)]
     for ch in ("axial", "lateral"):
         out += [Statistic(f"{ch}.log_std", "log10 m/s2", 0.01)]

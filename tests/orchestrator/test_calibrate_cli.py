@@ -25,6 +25,22 @@ def measured(tmp_path_factory):
     return root, run
 
 
+def test_statistics_are_not_moved_by_the_acquisition_chain(measured):
+    """The emulated DAQ (gain, offset, anti-alias, 1 kHz sampling, noise, 12 bits) against the ideal
+    measurement of the same run: every statistic within three times its scale's floor (the floor is
+    one standard deviation of what the 1 % gain error and one 12-bit step leave)."""
+    import pandas as pd
+
+    from orchestrator.calibration.statistics import STATISTICS, DrillstringStatistics
+
+    root, run = measured
+    stats = DrillstringStatistics(2.0)
+    daq, ideal = stats(pd.read_csv(root / "meas.csv")), stats(run.measurements)
+    for s in STATISTICS:
+        floor = max(s.floor, s.relative * abs(ideal[s.name]))
+        assert abs(daq[s.name] - ideal[s.name]) <= 3 * floor, (s.name, daq[s.name], ideal[s.name], floor)
+
+
 @pytest.fixture(scope="module")
 def calibrated(measured):
     root, run = measured
