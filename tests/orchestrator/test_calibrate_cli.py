@@ -88,6 +88,29 @@ def test_calibrated_ssp_holds_the_calibration_and_runs_in_drilltwin_and_fmpy(cal
     assert not libcosim.outputs and libcosim.values["motor"]["k"] == system.values["motor"]["k"]
 
 
+def test_calibrated_libcosim_ssp_runs_in_libcosim(calibrated):
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    from tests.conftest import LIBCOSIM_EXECUTIONS
+
+    out, _ = calibrated
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_ssp_file(str(out / "calibrated-libcosim.ssp"), step_size=int(1e6))
+    LIBCOSIM_EXECUTIONS.append(execution)
+    observer = CosimObserver.create_time_series()
+    execution.add_observer(observer)
+    index = execution.slave_index_from_instance_name("drillstring")
+    vr = next(v.reference for v in execution.slave_variables(index) if v.name.decode() == "top.w")
+    assert observer.start_time_series(index, vr, CosimVariableType.REAL)
+    assert execution.simulate_until(int(0.3e9))
+    _, _, speed = observer.time_series_real_samples(index, vr, from_step=0, sample_count=300)
+    # the SS-M operating point from the parameter set: -8.5 V turns the string anticlockwise
+    assert np.all(np.isfinite(speed)) and np.mean(speed[-50:]) < -1.0
+
+
 @pytest.mark.parametrize("args,message", [
     (["--input", "{root}/short.csv", "--condition", "SS-M"], "the statistics need 5 s after"),
     (["--input", "{root}/meas.csv", "--condition", "SS-M", "--parameters", "drillstring.bit_mu_k"],
