@@ -55,9 +55,6 @@ def run_case(name: str, seed: int, table, truth: dict, args, work: Path | None, 
                                       args.scheduler, seed=seed, progress=args.progress,
                                       source={"case": name, "seed": seed, "recovery": recovery})
     wall, cpu = time.time() - wall, cpu_seconds() - cpu
-    if work is not None:
-        write_calibration(work / "calibration", cal, system, model.values,
-                          {**study["sensitivity"], "evaluations": study["evaluations"]})
     rows = []
     for e in cal.estimates:
         true = truth[e.name]
@@ -65,9 +62,13 @@ def run_case(name: str, seed: int, table, truth: dict, args, work: Path | None, 
                      "identifiable": e.identifiable, "true": true, "median": e.median, "q05": e.q05,
                      "q95": e.q95, "error": e.median / true - 1.0, "covered": bool(e.q05 <= true <= e.q95),
                      "strength": study["sensitivity"]["strength"][e.name]})
-    return rows, {"case": name, "recovery": recovery, "wall_s": wall, "cpu_s": cpu,
-                  "evaluations": study["evaluations"], "simulated": study["simulated_runs"],
-                  "distance": cal.fit["distance"]}
+    info = {"case": name, "recovery": recovery, "wall_s": wall, "cpu_s": cpu, "evaluations": study["evaluations"],
+            "simulated": study["simulated_runs"], "distance": cal.fit["distance"]}
+    if work is not None:  # each case as it ends: an interrupted benchmark keeps the cases it finished
+        write_calibration(work / "calibration", cal, system, model.values,
+                          {**study["sensitivity"], "evaluations": study["evaluations"]})
+        (work / "result.json").write_text(json.dumps({"rows": rows, "run": info}, indent=2))
+    return rows, info
 
 
 def main(argv=None) -> int:
