@@ -6,8 +6,8 @@ still being written waits for the next poll), pushes them into the streaming cla
 its new rows cost, whatever the file's length.  What the monitor finds is announced with its time:
 
 * a change of condition re-runs the prognosis in the new condition;
-* a parameter drift calls ``on_drift(time_s, recent_rows, condition)``, which returns the parameters
-  that moved (``{"component.parameter": value}``, for example from a recalibration on the recent
+* a parameter drift calls ``on_drift(time_s, recent_rows, condition, before=rows_before)``, which
+  returns the parameters that moved (``{"component.parameter": value}``, for example from a recalibration on the recent
   rows); without it the drift names the statistics that moved and by how much;
 * a sensor fault is reported as such: no prognosis or drift is made of flagged windows.
 
@@ -129,7 +129,7 @@ class Follower:
 
 def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings(), poll_s: float = 0.5,
            max_idle_s: float | None = None, echo=print,
-           on_drift: Callable[[float, pd.DataFrame, str], dict] | None = None,
+           on_drift: Callable[..., dict] | None = None,
            drift_settings: DriftSettings = DriftSettings(), prognose: Callable[[str], float] | None = None) -> dict:
     """Classify a measurement file as rows are appended, and announce changes of condition, parameter
     drifts and sensor faults with their time.  Returns what ``follow.json`` holds at the end.
@@ -192,7 +192,49 @@ def _announce(event, state: dict, echo, on_drift, prognose, follower: Follower) 
                           for s in event.statistics[:4]) or "no single statistic by itself"
         echo(f"{when}: parameter drift in {event.condition}: {moved}")
         if on_drift is not None:
-            entry["parameters"] = on_drift(event.time_s, follower.recent_rows(event.time_s), event.condition)
+            kept = follower.recent_rows(-float("inf"))
+            before = kept[kept[TIME.name] < event.time_s].reset_index(drop=True)
+            entry["parameters"] = on_drift(event.time_s, follower.recent_rows(event.time_s), event.condition,
+                                           before=before)
             echo("               parameters that moved: " + ", ".join(f"{k} = {v:.4g}" for k, v in
                                                                      entry["parameters"].items()))
         state["drifts"].append(entry)
+
+
+def recalibrating(out_dir, budget: int, workers: int | None = None, scheduler: str | None = None,
+                  echo=print) -> Callable[..., dict]:
+    """An ``on_drift`` that recalibrates the rig on either side of the drift's onset and returns the
+    parameters that moved: ``{"component.parameter": posterior median after the onset}``.
+
+    The rows before the onset (what :meth:`Follower.recent_rows` still holds) and those from the
+    onset to the detection are each calibrated (:func:`orchestrator.calibration.rig.calibrate_rig`,
+    the same budget and seed); a parameter moved when it is identifiable after the onset and its
+    median there lies outside the 5-95 % interval before it.  Both calibrations are written to
+    ``out_dir/drift_<onset>s/{before,after}``.  A stretch too short to calibrate is said and
+    skipped (the drift is still reported).
+    """
+    from orchestrator.calibration.files import write_calibration
+    from orchestrator.calibration.rig import calibrate_rig
+    from orchestrator.experiments.scenarios import get_scenario
+    from orchestrator.system.spec import builtin_system
+
+    def on_drift(onset_s: float, rows: pd.DataFrame, condition: str, before: pd.DataFrame | None = None) -> dict:
+        scenario, system = get_scenario(condition), builtin_system()
+        where = Path(out_dir) / f"drift_{onset_s:.0f}s"
+        fits = {}
+        for side, table in (("before", before), ("after", rows)):
+            if table is None or table.empty:
+                echo(f"               no rows {side} the onset kept: parameters not recalibrated")
+                return {}
+            try:
+                calibration, study, model = calibrate_rig(table, scenario, system, budget=budget, workers=workers,
+                                                          scheduler=scheduler)
+            except InputError as exc:
+                echo(f"               recalibration {side} the onset skipped: {exc}")
+                return {}
+            write_calibration(where / side, calibration, system, model.values, study.get("sensitivity"))
+            fits[side] = {e.name: e for e in calibration.estimates}
+        return {name: e.median for name, e in fits["after"].items()
+                if e.identifiable and not fits["before"][name].q05 <= e.median <= fits["before"][name].q95}
+
+    return on_drift

@@ -81,8 +81,8 @@ def test_follow_reports_the_drift_and_keeps_follow_json_up_to_date(model, tmp_pa
     snapshots, drift_calls, lines = [], [], []
     thread = _write_live(table, live, 5000, 0.06, snapshots)
 
-    def on_drift(time_s, rows, condition):
-        drift_calls.append((time_s, rows, condition))
+    def on_drift(time_s, rows, condition, before):
+        drift_calls.append((time_s, rows, condition, before))
         return {"drillstring.bit_mu_c": 0.39}
 
     state = follow(live, model, out, TwinSettings(), poll_s=0.02, max_idle_s=1.5, echo=lines.append,
@@ -99,8 +99,10 @@ def test_follow_reports_the_drift_and_keeps_follow_json_up_to_date(model, tmp_pa
     assert 95.0 <= drift["time_s"] <= 110.0 and drift["detected_s"] - 100.0 <= 30.0
     assert drift["statistics"][0]["statistic"] == "motor_current.mean"
     assert drift["parameters"] == {"drillstring.bit_mu_c": 0.39}
-    (when, rows, condition), = drift_calls
+    (when, rows, condition, before), = drift_calls
     assert condition == "SS-M" and rows["time"].iloc[0] >= when and len(rows) > 10000
+    # the rows before the onset, for a calibration of the rig as it was: up to the onset, none after
+    assert before["time"].iloc[-1] < when <= before["time"].iloc[-1] + 0.01 and len(before) > 10000
     assert any("parameter drift in SS-M: motor_current.mean" in line for line in lines), lines
 
 
