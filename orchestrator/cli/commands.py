@@ -15,10 +15,11 @@ log = logging.getLogger(__name__)
 COARSE_STEP = 5e-3
 
 
-def _outputs_must_differ(*paths):
-    real = [Path(p).resolve() for p in paths if p]
-    if len(set(real)) != len(real):
-        raise InputError("--out, --loads and --truth must name different files")
+def _outputs_must_differ(paths: dict):
+    """``paths`` maps each output option to its file (None when not asked for)."""
+    given = {opt: Path(p).resolve() for opt, p in paths.items() if p}
+    if len(set(given.values())) != len(given):
+        raise InputError(f"{', '.join(given)} must name different files")
 
 
 def _simulate(args) -> int:
@@ -35,7 +36,7 @@ def _simulate(args) -> int:
         log.warning("a %g s run ends within %s's settling time of %g s, after which the downhole truth is "
                     "measured: it gives no truth label", duration, scenario.name, scenario.settle)
     check_seed(args.seed)
-    _outputs_must_differ(args.out, args.loads, args.truth)
+    _outputs_must_differ({"--out": args.out, "--loads": args.loads, "--truth": args.truth})
     for p in (args.out, args.loads, args.truth):
         if p:
             check_writable(p)  # before the run, not after it
@@ -82,13 +83,19 @@ def _simulate(args) -> int:
 
 def _emulate(args) -> int:
     from classifiers.daq import DAQSettings
+    from fmus.files import check_output_file
 
-    from orchestrator.experiments.emulate import Perturbation, emulate
-    from orchestrator.experiments.io import check_writable, write_table
+    from orchestrator.experiments.emulate import Perturbation, emulate, rig_parameters
+    from orchestrator.experiments.io import check_writable, write_tables
     from orchestrator.experiments.run import check_duration, progress_bar
     from orchestrator.experiments.scenarios import check_seed, get_scenario
 
-    check_writable(args.out)
+    _outputs_must_differ({"--out": args.out, "--loads": args.loads, "--rig": args.rig})
+    for p in (args.out, args.loads):
+        if p:
+            check_writable(p)
+    if args.rig:
+        check_output_file(args.rig, (".json",))
     scenario = get_scenario(args.scenario)
     check_duration(scenario, args.duration)
     check_seed(args.seed)
@@ -99,8 +106,11 @@ def _emulate(args) -> int:
         raise InputError(str(exc)) from None
     measured, run = emulate(scenario, args.seed, args.duration, perturbation, daq,
                             progress=progress_bar(f"emulating {scenario.name} seed {args.seed}"))
-    write_table(measured, args.out)
-    print(f"{scenario.name} seed {args.seed} on the emulated rig: downhole truth says {run.label}; wrote {args.out}")
+    # all or none: the measurement, the rig's true loads and its parameters describe one asset
+    written = write_tables([(measured, args.out)] + ([(run.loads, args.loads)] if args.loads else []),
+                           documents=[(rig_parameters(run.values), args.rig)] if args.rig else ())
+    print(f"{scenario.name} seed {args.seed} on the emulated rig: downhole truth says {run.label}; "
+          f"wrote {', '.join(map(str, written))}")
     return 0
 
 
@@ -290,12 +300,20 @@ def register(subparsers) -> None:
                     "training model (more segments; stiffness, damping, friction and motor constants "
                     "shifted by up to --max-shift; a different cam step), recorded through the DAQ model "
                     "(anti-alias filter, sampling, 12-bit quantisation over the sensor ranges, noise, gain "
-                    "and offset error). Same CSV schema as `simulate`.")
+                    "and offset error). Same CSV schema as `simulate`. With --loads and --rig, also the rig's "
+                    "true bit-joint loads and its parameter values, to check a twin against an asset whose "
+                    "truth is known; the files are written all or none.")
     e.add_argument("--scenario", required=True, help="scenario name (see `drilltwin scenarios`) or a .toml file")
     e.add_argument("--seed", type=int, default=0, help="seed of the run and of the rig's differences (default 0)")
     e.add_argument("--duration", type=float, default=None,
                    help="simulated time [s], longer than the scenario's settling time (default: the scenario's)")
     e.add_argument("--out", required=True, metavar="FILE", help="emulated measurement (.csv or .parquet)")
+    e.add_argument("--loads", metavar="FILE",
+                   help="the emulated rig's true bit-joint loads, before any DAQ (time [s], Fx, Fy, Fz [N], "
+                        "Mx, My, Mz [N.m]; .csv or .parquet)")
+    e.add_argument("--rig", metavar="FILE.json",
+                   help="the emulated rig's parameter values as {\"component.parameter\": value}: its operating "
+                        "point, every shifted parameter, the cam step and drillstring.n_segments")
     e.add_argument("--segments", type=int, default=12, help="segments of the emulated rig (default 12)")
     e.add_argument("--max-shift", type=float, default=0.15, help="largest relative parameter shift (default 0.15)")
     e.add_argument("--cam-shift", type=float, default=0.15, help="largest relative cam-step shift (default 0.15)")

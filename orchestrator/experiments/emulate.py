@@ -103,3 +103,35 @@ def emulate(scenario, seed: int, duration: float | None = None, perturbation: Pe
     run = run_scenario(scenario, seed, duration, overrides=values, system=system, master=master, progress=progress)
     measured = acquire(run.measurements, daq or DAQSettings(), np.random.default_rng([seed, 0xDA0]))
     return measured, run
+
+
+def rig_parameters(values: dict) -> dict:
+    """The emulated rig's parameter values as ``{"component.parameter": value}``: everything its run was
+    given (the scenario's operating point and run-to-run draws, every :data:`SHIFTED` parameter, the cam
+    step and ``drillstring.n_segments``), the truth a calibration of its measurement is judged against."""
+    return {f"{comp}.{name}": (int(v) if name == "n_segments" else float(v))
+            for comp, vals in sorted(values.items()) for name, v in sorted(vals.items())}
+
+
+def read_rig(path) -> dict:
+    """The ``{"component.parameter": value}`` file ``drilltwin emulate --rig`` writes, checked; one
+    :class:`InputError` line for a missing or malformed one."""
+    import json
+    import math
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: not a rig file ({exc})") from None
+    if not isinstance(data, dict) or not data:
+        raise InputError(f"{path}: a rig file maps component.parameter to its value")
+    for name, value in data.items():
+        comp, _, param = name.partition(".")
+        if not comp or not param or isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            raise InputError(f"{path}: {name!r}: {value!r} is not a component.parameter with a finite value")
+    return data

@@ -55,13 +55,19 @@ def write_table(df: pd.DataFrame, path, metadata: dict | None = None) -> Path:
     return write_tables([(df, path)], metadata)[0]
 
 
-def write_tables(items, metadata: dict | None = None) -> list[Path]:
-    """Write several ``(df, path)`` tables all or none: each to its temporary file first, and only
-    when all are complete are they renamed, so a failure leaves every existing file as it was."""
+def write_tables(items, metadata: dict | None = None, documents=()) -> list[Path]:
+    """Write several ``(df, path)`` tables, and ``(dict, path)`` JSON ``documents`` beside them, all or
+    none: each to its temporary file first, and only when all are complete are they renamed, so a
+    failure leaves every existing file as it was."""
     done = []
     try:
         for df, path in items:
             done.append((_write_tmp(df, Path(path), metadata), Path(path)))
+        for data, path in documents:
+            path = Path(path)
+            tmp = _tmp(path)
+            done.append((tmp, path))
+            tmp.write_text(json.dumps(data, indent=1, default=float))
         for tmp, path in done:
             tmp.replace(path)
     finally:

@@ -40,3 +40,42 @@ def test_emulate_writes_quantised_measurements(tmp_path, bounce, capsys):
     # the emulated rig is not the training model
     assert not np.allclose(m["rotary_speed"], s["rotary_speed"], atol=0.05)
     assert m["rotary_speed"].iloc[-500:].mean() == pytest.approx(s["rotary_speed"].iloc[-500:].mean(), rel=0.3)
+
+
+def test_emulate_writes_the_rigs_true_loads_and_parameters(tmp_path, bounce):
+    """The rig file holds every value the emulated run was given: simulating the scenario with them
+    reproduces the rig's true loads, so a twin can be judged against the asset's own truth."""
+    import json
+
+    from fmus.physics import ports
+
+    meas, loads, rig = tmp_path / "meas.csv", tmp_path / "loads.parquet", tmp_path / "rig.json"
+    assert main(["emulate", "--scenario", str(bounce), "--seed", "3", "--duration", "2", "--out", str(meas),
+                 "--loads", str(loads), "--rig", str(rig)]) == 0
+    values = json.loads(rig.read_text())
+    defaults = {f"{c.instance}.{p.name}": p.default for c in ports.COMPONENTS for p in c.parameters}
+    shifted = [f"{c}.{n}" for c, n in SHIFTED]
+    assert set(shifted) | {"drillstring.cam_step", "drillstring.wob", "motor.v", "drillstring.n_segments"} <= set(values)
+    assert values["drillstring.n_segments"] == 12
+    moved = [abs(values[n] / defaults[n] - 1.0) for n in shifted]
+    assert max(moved) <= 0.15 and np.mean(moved) > 0.02  # shifted, within the emulator's bounds
+    true_loads = pd.read_parquet(loads)
+    assert list(true_loads.columns) == ["time", "Fx", "Fy", "Fz", "Mx", "My", "Mz"]
+    again = tmp_path / "again.csv"
+    sets = [a for name, v in values.items() for a in ("--set", f"{name}={v!r}")]
+    assert main(["simulate", "--scenario", str(bounce), "--seed", "0", "--duration", "2", "--out", str(tmp_path / "s.csv"),
+                 "--loads", str(again), *sets]) == 0
+    np.testing.assert_allclose(pd.read_csv(again)["Fz"], true_loads["Fz"], rtol=1e-6, atol=1e-6)
+
+
+def test_emulate_outputs_are_checked_before_the_run_and_left_alone(tmp_path, bounce, capsys):
+    meas = tmp_path / "meas.csv"
+    meas.write_text("kept\n")
+    (tmp_path / "dir.json").mkdir()
+    for extra, message in ((["--rig", str(tmp_path / "rig.txt")], "must end in .json"),
+                           (["--rig", str(tmp_path / "dir.json")], "is a folder"),
+                           (["--loads", str(meas)], "must name different files")):
+        assert main(["emulate", "--scenario", str(bounce), "--duration", "2", "--out", str(meas), *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and len(err.splitlines()) == 1, err
+    assert meas.read_text() == "kept\n"
