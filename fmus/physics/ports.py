@@ -9,13 +9,19 @@ from __future__ import annotations
 from . import coupling, drillstring, motor
 from .contract import INPUT, OUTPUT, Component, Port
 
-__all__ = ["INPUT", "OUTPUT", "Port", "Component", "MOTOR", "COUPLING", "DRILLSTRING", "COMPONENTS", "CONNECTIONS"]
+__all__ = ["INPUT", "OUTPUT", "Port", "Component", "MOTOR", "COUPLING", "DRILLSTRING", "COMPONENTS", "CONNECTIONS",
+           "units"]
 
 MOTOR = motor.COMPONENT
 COUPLING = coupling.COMPONENT
 DRILLSTRING = drillstring.COMPONENT
 
 COMPONENTS = (MOTOR, COUPLING, DRILLSTRING)
+
+def units() -> dict:
+    """``{"component.variable": unit}`` of every parameter and port of the three FMUs."""
+    return {f"{c.instance}.{q.name}": q.unit for c in COMPONENTS for q in c.parameters + c.ports}
+
 
 #: The built-in system's connections (from component.port, to component.port): all identities.
 CONNECTIONS = (

@@ -23,6 +23,8 @@ from fmus.errors import InputError
 
 CALIBRATION_JSON = "calibration.json"
 POSTERIOR_CSV = "posterior.csv"
+#: The figure of measured against simulated statistics, which the twin's report shows.
+FIT_FIGURE = "fit.png"
 #: Column of :data:`POSTERIOR_CSV` holding each parameter set's normalised weight.
 WEIGHT = "weight"
 FORMAT = "drilltwin-calibration"
@@ -129,6 +131,16 @@ class Calibration:
                                         "q05": e.q05, "q95": e.q95, "identifiable": e.identifiable}
                                for e in self.estimates},
                 "fit": self.fit, "samples": POSTERIOR_CSV}
+
+
+def write_calibration(calibration: Calibration, directory) -> Path:
+    """Write ``calibration`` into ``directory`` (made if missing): its json and its posterior, all or none."""
+    from orchestrator.experiments.io import write_tables
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    write_tables([(calibration.samples, d / POSTERIOR_CSV)], documents=[(calibration.to_json(), d / CALIBRATION_JSON)])
+    return d
 
 
 def read_calibration(directory) -> Calibration:

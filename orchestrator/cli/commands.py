@@ -121,9 +121,16 @@ def _twin(args) -> int:
 
     if bool(args.input) == bool(args.follow):
         raise InputError("give --input FILE, or --follow FILE for a file that is still being written")
+    if args.follow and args.calibration:
+        raise InputError("--calibration goes with --input: --follow prognoses the nominal rig")
+    if args.calibration:
+        from orchestrator.calibration.result import read_calibration
+
+        read_calibration(args.calibration)  # a missing or malformed one is refused before any work
     check_output_dir(args.out)
     settings = TwinSettings(window_s=args.window, hop_s=args.hop, duration=args.sim_duration, seed=args.seed,
-                            geometry=args.geometry, material=args.material)
+                            geometry=args.geometry, material=args.material, calibration=args.calibration,
+                            life_draws=args.life_draws, workers=args.workers)
     if args.follow:
         follow(args.follow, args.model, args.out, settings, max_idle_s=args.max_idle)
         return 0
@@ -184,9 +191,7 @@ def _scenarios(args) -> int:
 
     from fmus.physics import ports
 
-    units = {}  # component.variable -> its unit, from the port contract
-    for c in ports.COMPONENTS:
-        units.update({f"{c.instance}.{q.name}": q.unit for q in c.parameters + c.ports})
+    units = ports.units()
 
     def unit(key):
         u = units.get(key, "1")
@@ -325,7 +330,8 @@ def register(subparsers) -> None:
         description="Classify the measured surface signals (HMM bank), re-run the bond-graph system in every "
                     "plausible condition to get the bit-joint load history (kept in a database and reused), "
                     "run the fatigue prognosis and write report.html, report.json, loads.csv and the VTU life "
-                    "field. With --follow, keep classifying a file as rows are appended.")
+                    "field. With --calibration, on the calibrated rig. With --follow, keep classifying a file "
+                    "as rows are appended.")
     t.add_argument("--input", metavar="FILE", help="measurement CSV (or Parquet)")
     t.add_argument("--follow", metavar="FILE", help="measurement CSV still being written (live DAQ)")
     t.add_argument("--model", required=True, metavar="MODEL", help="model directory from `drilltwin train`")
@@ -336,6 +342,14 @@ def register(subparsers) -> None:
     t.add_argument("--seed", type=int, default=0, help="seed of the reconfigured runs")
     t.add_argument("--geometry", metavar="FILE.toml", help="joint geometry for the fatigue model")
     t.add_argument("--material", metavar="FILE.toml", help="material data for the fatigue model")
+    t.add_argument("--calibration", metavar="DIR",
+                   help="calibration from `drilltwin calibrate`: prognose the calibrated rig (its values and segment "
+                        "count over the condition's scenario), beside the nominal rig and with a life interval")
+    t.add_argument("--life-draws", type=int, default=8, metavar="K",
+                   help="with --calibration: posterior parameter sets propagated into the 5-95 %% life interval, "
+                        "each one reconfigured run and one fatigue prognosis (default 8; 0: no interval)")
+    t.add_argument("--workers", type=int, default=None,
+                   help="with --calibration: local processes for the nominal run and the draws (default: one per core)")
     t.add_argument("--max-idle", type=float, default=None, help="with --follow: stop after this many seconds without new rows")
     t.set_defaults(handler=_twin)
     dm = subparsers.add_parser(

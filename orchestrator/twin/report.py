@@ -139,6 +139,33 @@ def _img(data: str, caption: str) -> str:
     return f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}"/><figcaption>{html.escape(caption)}</figcaption></figure>'
 
 
+def calibration_section(prog: dict) -> list[str]:
+    """HTML of the calibrated rig: its life against the nominal rig's, the life interval, the parameter table."""
+    cal, band = prog["calibration"], prog["life_interval"]
+    parts = [f"<h2>The calibrated rig</h2><p>Calibration <code>{html.escape(cal['directory'])}</code>, made in "
+             f"{html.escape(spelled_out(cal['condition']))}" + (f", {cal['n_segments']} segments" if cal["n_segments"] else "")
+             + (f", fit distance {cal['fit_distance']:.3g}" if cal.get("fit_distance") is not None else "") + ".</p>"]
+    if cal["warning"]:
+        parts.append(f"<p><strong>Warning: {html.escape(cal['warning'])}.</strong></p>")
+    parts.append(f"<p>Life in the identified condition on the calibrated rig: <b>{prog['identified_life_s'] / 3600:.4g} h</b>; "
+                 f"on the nominal rig: <b>{prog['nominal_life_s'] / 3600:.4g} h</b>.")
+    if band:
+        parts.append(f" 5-95 % interval from {band['draws']} posterior draws: <b>{band['q05_s'] / 3600:.4g} to "
+                     f"{band['q95_s'] / 3600:.4g} h</b> (median {band['median_s'] / 3600:.4g} h).")
+    cost = prog["nominal_and_interval_cost"]
+    parts.append(f" The nominal run and the draws took {cost['wall_time_s']:.0f} s for {cost['prognoses']} prognoses.</p>")
+    parts.append("<table><tr><th>parameter</th><th>unit</th><th>prior (nominal, range)</th><th>posterior median</th>"
+                 "<th>5-95 %</th><th>identifiable</th></tr>")
+    for p in cal["parameters"]:
+        parts.append(f"<tr><td>{html.escape(p['name'])}</td><td>{html.escape(p['unit'])}</td>"
+                     f"<td>{p['prior_nominal']:.4g} [{p['prior_low']:.4g}, {p['prior_high']:.4g}]</td><td>{p['median']:.4g}</td>"
+                     f"<td>{p['q05']:.4g} to {p['q95']:.4g}</td><td>{'yes' if p['identifiable'] else 'no: kept at its prior'}</td></tr>")
+    parts.append("</table>")
+    if not cal["fit_figure"]:
+        parts.append("<p>The calibration directory holds no fit figure.</p>")
+    return parts
+
+
 def write_report(report: dict, meas, result, bank, model_dir: Path, out: Path) -> None:
     """Write ``out/report.json`` and ``out/report.html`` (only links to files that exist)."""
     figures = {"measurements": fig_measurements(meas, report["settings"]["settle"]), "log_likelihoods": fig_log_likelihoods(result),
@@ -150,6 +177,9 @@ def write_report(report: dict, meas, result, bank, model_dir: Path, out: Path) -
             png = out / "fatigue" / name
             if png.exists():
                 figures[key] = base64.b64encode(png.read_bytes()).decode()
+        fit = (prog.get("calibration") or {}).get("fit_figure")
+        if fit:
+            figures["calibration_fit"] = base64.b64encode((out / fit).read_bytes()).decode()
     report = dict(report, figures=sorted(figures), unknown_stretches_s=unknown_stretches(result))
     write_json(report, out / "report.json")
     parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>drilltwin report</title>",
@@ -180,14 +210,17 @@ def write_report(report: dict, meas, result, bank, model_dir: Path, out: Path) -
                      f"({prog['worst_condition']}): <b>{prog['worst_life_s'] / 3600:.4g} h</b>.</p>")
         reading = prog["conditions"][prog["identified"]]["assessment"]
         parts.append(f"<p><strong>What it means:</strong> {html.escape(reading['text'])}.</p>")
+        if prog.get("calibration"):
+            parts.extend(calibration_section(prog))
         vtu = sorted((out / "fatigue").glob("*.vtu")) if (out / "fatigue").exists() else []
         if vtu:
             rel = vtu[0].relative_to(out)
             parts.append(f'<p>Life field for ParaView: <a href="{rel.as_posix()}">{rel.as_posix()}</a></p>')
     captions = {"measurements": "Measured surface signals", "log_likelihoods": "Per-class average log-likelihood (Fig. 15, Table 2)",
                 "training_curves": "HMM training curves (Fig. 12)", "timeline": "Condition timeline",
-                "loads": "Load fluctuations at the bit joint (Fig. 16)", "life_map": "Life map of the joint (Fig. 17)"}
-    for key in ("measurements", "log_likelihoods", "training_curves", "timeline", "loads", "life_map"):
+                "loads": "Load fluctuations at the bit joint (Fig. 16)", "life_map": "Life map of the joint (Fig. 17)",
+                "calibration_fit": "Calibration: measured against simulated statistics"}
+    for key in ("measurements", "log_likelihoods", "training_curves", "timeline", "loads", "life_map", "calibration_fit"):
         if key in figures:
             parts.append(_img(figures[key], captions[key]))
     parts.append("<h2>Report data</h2><pre>" + html.escape(json.dumps({k: v for k, v in report.items() if k != "classification"}, indent=1, default=str)[:20000]) + "</pre>")

@@ -6,12 +6,16 @@ simulation -> bit-joint load history -> remaining fatigue life, with a report.
    If the measurement is out of distribution (most windows ``UNKNOWN``), the prognosis stops and
    says so instead of guessing.
 2. For every condition with a posterior of at least ``min_posterior``, the bond-graph system is
-   run in that condition's nominal parameter set (paper Section VIII-C) to get the bit-joint load
-   history; histories are kept in a database keyed by system, values, duration and package
-   version, and reused when they match (the paper's "database for a rapid fatigue prognosis").
+   run in that condition's parameter set (paper Section VIII-C) to get the bit-joint load history:
+   the nominal one, or with a calibration (``drilltwin calibrate``) the calibrated rig's (its
+   posterior medians and segment count over the scenario). Histories are kept in a database keyed
+   by system, values, duration and package version, and reused when they match (the paper's
+   "database for a rapid fatigue prognosis").
 3. Each history goes through the fatigue model; the report gives the life of the identified
    condition, the posterior-weighted life (damage rates weighted by the posteriors) and the worst
-   plausible life (the shortest among the plausible conditions).
+   plausible life (the shortest among the plausible conditions). On a calibrated rig, also the
+   identified condition's life on the nominal rig and the 5-95 % life interval propagated from the
+   calibration's posterior (``life_draws`` parameter sets, prognosed in parallel processes).
 """
 
 from __future__ import annotations
@@ -51,12 +55,19 @@ class TwinSettings:
     seed: int = 0
     geometry: str | None = None
     material: str | None = None
+    calibration: str | None = None   # calibration directory: prognose the calibrated rig
+    life_draws: int = 8           # posterior parameter sets propagated into the life interval (0: none)
+    workers: int | None = None    # local processes for the life interval (default: one per core)
 
     def __post_init__(self):
         if not self.duration > self.settle >= 0:
             raise InputError(f"the reconfigured run ({self.duration} s) must outlast its settling time ({self.settle} s)")
         if not 0 < self.min_posterior < 1:
             raise InputError(f"min_posterior must be in (0, 1), got {self.min_posterior}")
+        if self.life_draws < 0 or self.life_draws == 1:
+            raise InputError(f"--life-draws must be 0 (no interval) or at least 2, got {self.life_draws}")
+        if self.workers is not None and self.workers < 1:
+            raise InputError(f"--workers must be at least 1, got {self.workers}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -81,8 +92,10 @@ def load_database() -> Path:
     return cache_root() / "load_histories"
 
 
-def load_history(condition: str, settings: TwinSettings, progress=None) -> tuple[pd.DataFrame, dict, bool]:
-    """Bit-joint loads of ``condition`` run in its nominal parameter set: (loads, record, reused)."""
+def load_history(condition: str, settings: TwinSettings, progress=None,
+                 overrides: dict | None = None) -> tuple[pd.DataFrame, dict, bool]:
+    """Bit-joint loads of ``condition`` run in its parameter set, with ``overrides`` (``{component:
+    {parameter: value}}``, a calibrated rig's values) over it: (loads, record, reused)."""
     from fmus.version import package_version
     from orchestrator.experiments.run import run_scenario
     from orchestrator.experiments.scenarios import get_scenario
@@ -91,6 +104,8 @@ def load_history(condition: str, settings: TwinSettings, progress=None) -> tuple
     scenario = get_scenario(condition)
     system = builtin_system()
     values = scenario.sample(settings.seed)
+    for comp, vals in (overrides or {}).items():
+        values.setdefault(comp, {}).update(vals)
     key_data = {"system": {n: file_sha256(p) for n, p in system.components.items()}, "values": values,
                 "duration": settings.duration, "version": package_version(), "scenario": condition}
     key = hashlib.sha256(json.dumps(key_data, sort_keys=True, default=float).encode()).hexdigest()[:24]
@@ -98,13 +113,88 @@ def load_history(condition: str, settings: TwinSettings, progress=None) -> tuple
     path = db / f"{condition}_{key}.parquet"
     if path.exists():
         return read_table(path), json.loads(path.with_suffix(".json").read_text()), True
-    run = run_scenario(scenario, settings.seed, settings.duration, system=system, progress=progress)
+    run = run_scenario(scenario, settings.seed, settings.duration, overrides=overrides, system=system, progress=progress)
     loads = run.loads[run.loads[TIME.name] >= settings.settle].reset_index(drop=True)
     record = {**key_data, "label_by_truth": run.label, "metrics": run.metrics,
               "mean_rotary_speed": float(run.measurements["rotary_speed"][run.measurements[TIME.name] >= settings.settle].mean())}
     write_table(loads, path)
     write_json(record, path.with_suffix(".json"))
     return loads, record, False
+
+
+# ---------------------------------------------------------------------------------------------
+# 2b. the calibrated rig
+# ---------------------------------------------------------------------------------------------
+def rig_calibration(settings: TwinSettings, measurement, condition: str):
+    """The calibration of the rig that produced ``measurement``, whose condition is ``condition``: the
+    one in ``settings.calibration``, checked against the system, or None to prognose the nominal rig.
+
+    Where the twin would calibrate the rig itself when no directory is given: the place to call
+    :mod:`orchestrator.calibration`'s calibrator with the measurement and its condition.
+    """
+    if settings.calibration is None:
+        return None
+    from orchestrator.calibration.result import read_calibration
+    from orchestrator.experiments.run import check_values
+    from orchestrator.system.spec import builtin_system
+
+    calibration = read_calibration(settings.calibration)
+    try:
+        check_values(builtin_system(), calibration.values())
+    except InputError as exc:
+        raise InputError(f"{settings.calibration}: {exc}") from None
+    return calibration
+
+
+def _scenario_keys(condition: str) -> set:
+    """``component.parameter`` names the library scenario ``condition`` sets (none for another name)."""
+    from orchestrator.experiments.scenarios import library
+
+    scenario = library().get(condition)
+    return set(scenario.operating) | set(scenario.variation) if scenario else set()
+
+
+def applicable(values: dict, calibrated_in: str, condition: str) -> dict:
+    """The part of a calibration's ``values`` (made in ``calibrated_in``) that holds in ``condition``.
+
+    In its own condition, all of it. In another, the rig's parameters only: stiffness, friction and
+    motor constants belong to the rig whatever it drills, while the operating point a calibration
+    estimates (supply voltage, weight on bit, cam step...) belongs to the condition it was made in, so
+    whatever either scenario sets is left at ``condition``'s own values.
+    """
+    if condition == calibrated_in:
+        return values
+    set_by = _scenario_keys(calibrated_in) | _scenario_keys(condition)
+    kept = {comp: {p: v for p, v in vals.items() if f"{comp}.{p}" not in set_by} for comp, vals in values.items()}
+    return {comp: vals for comp, vals in kept.items() if vals}
+
+
+def parameter_table(calibration) -> list[dict]:
+    """The calibration's parameters as the report shows them: prior, posterior median and 5-95 %, identifiable."""
+    return [{"name": e.name, "unit": e.unit, "prior_nominal": e.prior.nominal, "prior_low": e.prior.low,
+             "prior_high": e.prior.high, "median": e.median, "q05": e.q05, "q95": e.q95,
+             "identifiable": e.identifiable} for e in calibration.estimates]
+
+
+def _prognose(condition: str, settings: TwinSettings, overrides: dict | None) -> dict:
+    """One reconfigured run and its life (a worker's job: module level, so a process pool can run it)."""
+    loads, record, reused = load_history(condition, settings, overrides=overrides)
+    return {**joint_life(loads, record["mean_rotary_speed"], settings), "load_history_reused": reused,
+            "label_by_truth": record["label_by_truth"]}
+
+
+def prognose_many(condition: str, settings: TwinSettings, overrides: list) -> list[dict]:
+    """:func:`_prognose` for each parameter set of ``overrides``, in local processes (``settings.workers``,
+    default one per core) when there are several; in order."""
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = min(settings.workers or os.cpu_count() or 1, len(overrides))
+    if workers <= 1:
+        return [_prognose(condition, settings, o) for o in overrides]
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        return list(pool.map(_prognose, [condition] * len(overrides), [settings] * len(overrides), overrides))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -183,25 +273,69 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
         (out / "loads.csv").unlink(missing_ok=True)
         shutil.rmtree(out / "fatigue", ignore_errors=True)
     else:
+        calibration = rig_calibration(settings, input_path, condition)
         plausible = [c for c, p in sorted(posterior.items(), key=lambda kv: -kv[1]) if p >= settings.min_posterior]
         lives, details = {}, {}
         for c in plausible:
             bar = progress_bar(f"re-running {c}") if progress else None
-            loads, record, reused = load_history(c, settings, bar)
+            overrides = applicable(calibration.values(), calibration.condition, c) if calibration else None
+            loads, record, reused = load_history(c, settings, bar, overrides=overrides)
             target = out / "fatigue" if c == condition else None
             life = joint_life(loads, record["mean_rotary_speed"], settings, target, progress=progress)
             lives[c] = life["min_life_s"]
             details[c] = {**life, "posterior": posterior[c], "load_history_reused": reused,
-                          "label_by_truth": record["label_by_truth"]}
+                          "label_by_truth": record["label_by_truth"],
+                          "rig": "nominal" if calibration is None else
+                                 "calibrated" if c == calibration.condition else "calibrated, rig parameters only"}
             if c == condition:
                 write_table(loads, out / "loads.csv")
         report["prognosis"] = {"identified": condition, "identified_life_s": lives[condition],
                                "identified_life_hours": lives[condition] / 3600.0, **combine_lives(lives, posterior),
-                               "conditions": details}
+                               "conditions": details,
+                               "rig": "nominal" if calibration is None else "calibrated",
+                               "nominal_life_s": lives[condition], "calibration": None}
+        if calibration is not None:
+            report["prognosis"].update(calibrated_prognosis(calibration, condition, settings, out))
     from .report import write_report
 
     write_report(report, meas, result, bank, Path(model_dir), out)
     return report
+
+
+def calibrated_prognosis(calibration, condition: str, settings: TwinSettings, out: Path) -> dict:
+    """What a calibrated twin adds to the prognosis: the life on the nominal rig, the life interval
+    from the posterior, the parameter table and the fit figure (copied into ``out``)."""
+    import time
+
+    from orchestrator.calibration.result import FIT_FIGURE
+
+    warning = None
+    if calibration.condition != condition:
+        warning = (f"the calibration was made in {calibration.condition}, the measurement is {condition}: only the "
+                   f"rig's parameters are used, not its operating point; calibrate in {condition} for the rest")
+        log.warning("%s", warning)
+    # the nominal rig's run and the posterior draws' runs share one pool: they are the twin's costly part
+    t0 = time.monotonic()
+    draws = [applicable(d, calibration.condition, condition)
+             for d in calibration.draws(settings.life_draws, seed=settings.seed)] if settings.life_draws else []
+    nominal, *drawn = prognose_many(condition, settings, [None] + draws)
+    lives = np.array([r["min_life_s"] for r in drawn])
+    interval = {"q05_s": float(np.quantile(lives, 0.05)), "median_s": float(np.median(lives)),
+                "q95_s": float(np.quantile(lives, 0.95)), "draws": len(draws), "lives_s": lives.tolist(),
+                "label_by_truth": [r["label_by_truth"] for r in drawn]} if draws else None
+    cost = {"prognoses": 1 + len(draws), "wall_time_s": time.monotonic() - t0}
+    fit = Path(settings.calibration) / FIT_FIGURE
+    if fit.is_file():
+        shutil.copyfile(fit, out / "calibration_fit.png")
+    else:
+        (out / "calibration_fit.png").unlink(missing_ok=True)
+    return {"nominal_life_s": nominal["min_life_s"], "nominal": nominal,
+            "life_interval": interval, "nominal_and_interval_cost": cost,
+            "calibration": {"directory": str(settings.calibration), "condition": calibration.condition,
+                            "n_segments": calibration.n_segments, "warning": warning,
+                            "parameters": parameter_table(calibration),
+                            "fit_distance": calibration.fit.get("distance"), "source": calibration.source,
+                            "fit_figure": "calibration_fit.png" if fit.is_file() else None}}
 
 
 def summary_lines(report: dict) -> list[str]:
@@ -217,7 +351,15 @@ def summary_lines(report: dict) -> list[str]:
         return [f"{share}", f"condition {spelled_out(condition)}: {report['statement']}"]
     p = report["prognosis"]
     reading = p["conditions"][condition]["assessment"]
-    return [f"{share}; posterior-weighted life {p['weighted_life_s'] / 3600:.4g} h, worst plausible "
+    rig = []
+    if p["calibration"]:
+        band = p["life_interval"]
+        rig = [f"calibrated rig ({p['calibration']['directory']}): life {p['identified_life_hours']:.4g} h"
+               + (f", 5-95 % {band['q05_s'] / 3600:.4g} to {band['q95_s'] / 3600:.4g} h over {band['draws']} posterior "
+                  f"draws" if band else "") + f"; on the nominal rig {p['nominal_life_s'] / 3600:.4g} h"]
+        if p["calibration"]["warning"]:
+            rig.append(f"warning: {p['calibration']['warning']}")
+    return rig + [f"{share}; posterior-weighted life {p['weighted_life_s'] / 3600:.4g} h, worst plausible "
             f"{p['worst_life_s'] / 3600:.4g} h ({p['worst_condition']})",
             f"what the life means: {reading['text']}",
             f"condition {spelled_out(condition)} (posterior {report['posterior'][condition]:.2f}); remaining life "
