@@ -1,0 +1,209 @@
+"""Benchmark of the twin against the asset (issue 16, "Twin against the asset"): emulated rigs on
+unseen seeds, whose true bit-joint loads are kept, prognosed by the nominal twin and by the twin on
+the calibrated rig.
+
+Targets: on the calibrated rig, the std of Fz, Mz and the bending moment after the start-up (where
+the channel is excited) and the equivalent stress on the critical plane within 10 % of those from
+the rig's true loads; the remaining life within a factor of 2 of the true loads' life, by the same
+fatigue model.
+
+    python tests/benchmarks/bench_twin_asset.py --oracle                    # the ceiling: true parameters
+    python tests/benchmarks/bench_twin_asset.py --calibration SS-M=DIR ...   # calibrate's directories
+
+``--oracle`` calibrates each rig from its own ``drilltwin emulate --rig`` file
+(:mod:`orchestrator.calibration.oracle`: its true operating point, shifted parameters, cam step and
+segment count, with a 2 % spread); what remains is what the twin's machinery and its model form
+allow, the ceiling for any calibration: the twin's run starts from its own initial state (the cam
+phase and lateral offset no calibration determines), so it is another realisation of the rig's
+motion. ``--calibration CASE=DIR`` takes a calibration made by ``drilltwin calibrate`` from the
+case's measurement (written by this script to ``WORK/CASE/meas.csv``, with the rig's files beside
+it). The condition is the case's own (every class was identified right in the issue's table), so no
+classifier is trained.
+
+Errors are twin / truth - 1; the life ratio is twin / truth. A channel counts as excited when the
+nominal stress amplitude it causes in the string (std of 4 Fz / (pi d^2), 16 Mz / (pi d^3),
+32 M / (pi d^3) for the joint's string diameter d) is at least ``EXCITED`` of the largest of the
+three on the rig: below that it does not matter to the fatigue, and its std is noise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path[:0] = [str(ROOT)]
+
+#: A channel whose stress amplitude is below this fraction of the largest is "not excited" (the issue's table).
+EXCITED = 0.1
+CASES = ("SS-M", "BB-M", "WH-L")
+CHANNELS = ("Fz", "Mz", "bending")
+
+
+def amplitudes(loads, settle: float) -> dict:
+    """Per channel: std after ``settle`` s (Fz [N], Mz and the bending moment |(Mx, My)| [N.m])."""
+    late = loads[loads["time"] >= settle]
+    series = {"Fz": late["Fz"], "Mz": late["Mz"], "bending": np.hypot(late["Mx"], late["My"])}
+    return {k: float(np.std(v, ddof=1)) for k, v in series.items()}
+
+
+def excited(truth: dict) -> dict:
+    """Whether each channel of the rig's loads is excited, by the nominal stress amplitude it causes."""
+    from fatigue.geometry import load_joint
+
+    d = load_joint()[0].string_diameter
+    stress = {"Fz": 4 * truth["Fz"] / (np.pi * d**2), "Mz": 16 * truth["Mz"] / (np.pi * d**3),
+              "bending": 32 * truth["bending"] / (np.pi * d**3)}
+    top = max(stress.values())
+    return {k: v >= EXCITED * top for k, v in stress.items()}
+
+
+def life_job(loads, rotary_speed: float, settings) -> dict:
+    from orchestrator.twin.twin import joint_life
+
+    return joint_life(loads, rotary_speed, settings)
+
+
+def rig_of(case: str, seed: int, duration: float, tries: int = 5):
+    """The first emulated rig of ``case`` from ``seed`` on (seeds ``seed + 100 j``) whose downhole truth
+    is ``case``: a rig the twin is judged on must be in the condition it is prognosed in."""
+    from orchestrator.experiments.emulate import emulate
+    from orchestrator.experiments.scenarios import get_scenario
+
+    for j in range(tries):
+        measured, run = emulate(get_scenario(case), seed + 100 * j, duration)
+        if run.label == case:
+            return seed + 100 * j, measured, run
+        print(f"{case} seed {seed + 100 * j}: the rig's truth is {run.label}, not {case}; next seed", flush=True)
+    raise SystemExit(f"{case}: no rig in {tries} seeds is {case} by its downhole truth")
+
+
+def prognose_case(case: str, seed: int, args, calibration_dir: str | None, folder: Path) -> dict:
+    """One case's figures: the rig's true loads and life, the nominal twin's and the calibrated twin's."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from orchestrator.calibration.oracle import oracle_calibration
+    from orchestrator.calibration.result import read_calibration, write_calibration
+    from orchestrator.experiments.emulate import rig_parameters
+    from orchestrator.experiments.io import write_json, write_table
+    from orchestrator.twin.twin import TwinSettings, applicable, load_history
+
+    settings = TwinSettings(duration=args.duration)
+    seed, measured, run = rig_of(case, seed, args.duration)
+    write_table(measured, folder / "meas.csv")
+    write_table(run.loads, folder / "loads.parquet")
+    write_json(rig_parameters(run.values), folder / "rig.json")
+    if calibration_dir is None:
+        calibration = oracle_calibration(rig_parameters(run.values), case)
+        write_calibration(calibration, folder / "oracle")
+    else:
+        calibration = read_calibration(calibration_dir)
+    speed = run.measurements["rotary_speed"][run.measurements["time"] >= settings.settle].mean()
+    nominal, nominal_record, _ = load_history(case, settings)
+    calibrated, record, _ = load_history(case, settings, overrides=applicable(calibration.values(),
+                                                                              calibration.condition, case))
+    truth = run.loads[run.loads["time"] >= settings.settle].reset_index(drop=True)
+    jobs = [(truth, float(speed)), (nominal, nominal_record["mean_rotary_speed"]),
+            (calibrated, record["mean_rotary_speed"])]
+    with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as pool:
+        lives = list(pool.map(life_job, [j[0] for j in jobs], [j[1] for j in jobs], [settings] * len(jobs)))
+    keep = ("min_life_s", "min_life_hours", "equivalent_stress_Pa")
+    return {"case": case, "seed": seed, "label": run.label, "calibrated_in": calibration.condition,
+            "duration": args.duration, "calibration": calibration_dir or "oracle",
+            "truth": amplitudes(truth, 0.0), "nominal": amplitudes(nominal, 0.0),
+            "calibrated": amplitudes(calibrated, 0.0),
+            **{f"{w}_life": {k: lives[j][k] for k in keep} for j, w in enumerate(("truth", "nominal", "calibrated"))}}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--work", type=Path, default=None,
+                    help="folder for the rigs' files and each case's figures; a case done there is not redone "
+                         "(default: a temporary folder)")
+    ap.add_argument("--cases", nargs="+", default=list(CASES), help="conditions of the emulated rigs")
+    ap.add_argument("--seed", type=int, default=5001,
+                    help="first seed of the rigs (no test or calibration set uses 5001+); case k starts at seed + k")
+    ap.add_argument("--duration", type=float, default=10.0,
+                    help="length of the rig's run and of the twin's [s] (default 10, the twin's own)")
+    ap.add_argument("--oracle", action="store_true", help="calibrate each rig from its true parameters")
+    ap.add_argument("--calibration", nargs="+", default=(), metavar="CASE=DIR", help="calibrate's directory per case")
+    ap.add_argument("--workers", type=int, default=2, help="processes for the fatigue prognoses")
+    args = ap.parse_args(argv)
+    if args.oracle == bool(args.calibration):
+        ap.error("give --oracle or --calibration CASE=DIR ...")
+    import json
+    import tempfile
+
+    from orchestrator.experiments.io import write_json
+
+    given = dict(item.split("=", 1) for item in args.calibration)
+    work = args.work or Path(tempfile.mkdtemp(prefix="bench_twin_asset_"))
+    rows = []
+    t0 = time.monotonic()
+    for k, case in enumerate(args.cases):
+        if not args.oracle and case not in given:
+            print(f"{case}: no --calibration given, left out")
+            continue
+        folder = work / case
+        done = folder / ("figures_oracle.json" if args.oracle else "figures_calibrated.json")
+        row = json.loads(done.read_text()) if done.exists() else None
+        if row is None or row["duration"] != args.duration or row["calibration"] != (given.get(case) or "oracle"):
+            row = prognose_case(case, args.seed + k, args, given.get(case), folder)
+            write_json(row, done)
+        rows.append(row)
+        print(f"[{time.monotonic() - t0:5.0f} s] {case} seed {row['seed']} (truth {row['label']}) done", flush=True)
+    print()
+    print_table(rows, "oracle" if args.oracle else "calibrated")
+    return 0
+
+
+def _error(twin: float, truth: float) -> str:
+    return f"{100 * (twin / truth - 1):+.0f} %"
+
+
+def _ratio(twin: float, truth: float) -> str:
+    r = twin / truth
+    return f"{r:.3g}x" if np.isfinite(r) else "inf"
+
+
+def print_table(rows: list, how: str) -> None:
+    print(f"| emulated rig (unseen seed) | twin | axial force std | torque std | bending std | equivalent stress "
+          f"on the critical plane | remaining life (twin / truth) |")
+    print("|---|---|---|---|---|---|---|")
+    met = {"nominal": [], "calibrated": []}
+    for row in rows:
+        on = excited(row["truth"])
+        for which in ("nominal", "calibrated"):
+            cells = []
+            for ch in CHANNELS:
+                std = row["truth"][ch]
+                err = _error(row[which][ch], std)
+                if not on[ch]:
+                    cells.append(f"(not excited: {err})")
+                    continue
+                cells.append(err)
+                met[which].append(abs(row[which][ch] / std - 1) <= 0.10)
+            stress = _error(row[f"{which}_life"]["equivalent_stress_Pa"], row["truth_life"]["equivalent_stress_Pa"])
+            life = row[f"{which}_life"]["min_life_s"] / row["truth_life"]["min_life_s"]
+            met[which] += [abs(row[f"{which}_life"]["equivalent_stress_Pa"] / row["truth_life"]["equivalent_stress_Pa"] - 1)
+                           <= 0.10, 0.5 <= life <= 2.0]
+            name = "nominal" if which == "nominal" else f"{how} ({row['calibrated_in']})"
+            print(f"| {row['case']} (seed {row['seed']}, truth {row['label']}) | {name} | {' | '.join(cells)} | {stress} | "
+                  f"{_ratio(row[f'{which}_life']['min_life_s'], row['truth_life']['min_life_s'])} |")
+    print()
+    for row in rows:
+        print(f"{row['case']}: true life {row['truth_life']['min_life_hours']:.4g} h, equivalent stress "
+              f"{row['truth_life']['equivalent_stress_Pa'] / 1e6:.4g} MPa; true std Fz {row['truth']['Fz']:.4g} N, "
+              f"Mz {row['truth']['Mz']:.4g} N.m, bending {row['truth']['bending']:.4g} N.m")
+    for which, ok in met.items():
+        print(f"{which} twin: {sum(ok)} of {len(ok)} figures within target (10 % on amplitudes and stress, "
+              f"factor 2 on life)")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
