@@ -7,18 +7,19 @@ the channel is excited) and the equivalent stress on the critical plane within 1
 the rig's true loads; the remaining life within a factor of 2 of the true loads' life, by the same
 fatigue model.
 
-    python tests/benchmarks/bench_twin_asset.py --oracle                    # the ceiling: true parameters
-    python tests/benchmarks/bench_twin_asset.py --calibration SS-M=DIR ...   # calibrate's directories
+    python tests/benchmarks/bench_twin_asset.py --oracle --work WORK      # the ceiling: true parameters
+    python tests/benchmarks/bench_twin_asset.py --work CAL_WORK           # calibrate's benchmark's cases
 
 ``--oracle`` calibrates each rig from its own ``drilltwin emulate --rig`` file
 (:mod:`orchestrator.calibration.oracle`: its true operating point, shifted parameters, cam step and
 segment count, with a 2 % spread); what remains is what the twin's machinery and its model form
 allow, the ceiling for any calibration: the twin's run starts from its own initial state (the cam
 phase and lateral offset no calibration determines), so it is another realisation of the rig's
-motion. ``--calibration CASE=DIR`` takes a calibration made by ``drilltwin calibrate`` from the
-case's measurement (written by this script to ``WORK/CASE/meas.csv``, with the rig's files beside
-it). The condition is the case's own (every class was identified right in the issue's table), so no
-classifier is trained.
+motion. Without ``--oracle``, each case's ``WORK/CASE/calibration/`` is the one `drilltwin
+calibrate` made from ``WORK/CASE/meas.csv`` (``tests/benchmarks/bench_calibration.py --work WORK``
+keeps both, with the rig's ``loads.csv`` and ``rig.json``). The condition is the case's own (every
+class was identified right in the issue's table), so no classifier is trained. The rig's true loads
+are ``WORK/CASE/loads.csv``; its speed for the fatigue model is the measured one.
 
 Errors are twin / truth - 1; the life ratio is twin / truth. A channel counts as excited when the
 nominal stress amplitude it causes in the string (std of 4 Fz / (pi d^2), 16 Mz / (pi d^3),
@@ -82,39 +83,43 @@ def rig_of(case: str, seed: int, duration: float, tries: int = 5):
     raise SystemExit(f"{case}: no rig in {tries} seeds is {case} by its downhole truth")
 
 
-def prognose_case(case: str, seed: int, args, calibration_dir: str | None, folder: Path) -> dict:
-    """One case's figures: the rig's true loads and life, the nominal twin's and the calibrated twin's."""
+def make_rig(case: str, seed: int, duration: float, folder: Path) -> None:
+    """``folder``'s rig files, as `drilltwin emulate --out meas.csv --loads loads.csv --rig rig.json` writes
+    them (and calibrate's benchmark keeps them): an emulated rig of ``case`` whose truth is ``case``."""
+    from orchestrator.experiments.emulate import rig_parameters
+    from orchestrator.experiments.io import write_tables
+
+    seed, measured, run = rig_of(case, seed, duration)
+    write_tables([(measured, folder / "meas.csv"), (run.loads, folder / "loads.csv")],
+                 documents=[(rig_parameters(run.values), folder / "rig.json"), ({"seed": seed, "label": run.label},
+                                                                               folder / "seed.json")])
+
+
+def prognose_case(case: str, folder: Path, calibration, args) -> dict:
+    """One case's figures: the rig's true loads and life (from ``folder``'s rig files), the nominal
+    twin's and the twin's on the ``calibration``'s rig."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    from orchestrator.calibration.oracle import oracle_calibration
-    from orchestrator.calibration.result import read_calibration, write_calibration
-    from orchestrator.experiments.emulate import rig_parameters
-    from orchestrator.experiments.io import write_json, write_table
+    import pandas as pd
+
     from orchestrator.twin.twin import TwinSettings, applicable, load_history
 
     settings = TwinSettings(duration=args.duration)
-    seed, measured, run = rig_of(case, seed, args.duration)
-    write_table(measured, folder / "meas.csv")
-    write_table(run.loads, folder / "loads.parquet")
-    write_json(rig_parameters(run.values), folder / "rig.json")
-    if calibration_dir is None:
-        calibration = oracle_calibration(rig_parameters(run.values), case)
-        write_calibration(calibration, folder / "oracle")
-    else:
-        calibration = read_calibration(calibration_dir)
-    speed = run.measurements["rotary_speed"][run.measurements["time"] >= settings.settle].mean()
+    meas, true_loads = pd.read_csv(folder / "meas.csv"), pd.read_csv(folder / "loads.csv")
+    speed = meas["rotary_speed"][meas["time"] >= settings.settle].mean()  # measured: what the asset's owner has
     nominal, nominal_record, _ = load_history(case, settings)
     calibrated, record, _ = load_history(case, settings, overrides=applicable(calibration.values(),
                                                                               calibration.condition, case))
-    truth = run.loads[run.loads["time"] >= settings.settle].reset_index(drop=True)
+    truth = true_loads[true_loads["time"] >= settings.settle].reset_index(drop=True)
     jobs = [(truth, float(speed)), (nominal, nominal_record["mean_rotary_speed"]),
             (calibrated, record["mean_rotary_speed"])]
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as pool:
         lives = list(pool.map(life_job, [j[0] for j in jobs], [j[1] for j in jobs], [settings] * len(jobs)))
     keep = ("min_life_s", "min_life_hours", "equivalent_stress_Pa")
-    return {"case": case, "seed": seed, "label": run.label, "calibrated_in": calibration.condition,
-            "duration": args.duration, "calibration": calibration_dir or "oracle",
+    return {"case": case, "rig_duration": float(true_loads["time"].iloc[-1]), "duration": args.duration,
+            "calibrated_in": calibration.condition, "nominal_label": nominal_record["label_by_truth"],
+            "calibrated_label": record["label_by_truth"],
             "truth": amplitudes(truth, 0.0), "nominal": amplitudes(nominal, 0.0),
             "calibrated": amplitudes(calibrated, 0.0),
             **{f"{w}_life": {k: lives[j][k] for k in keep} for j, w in enumerate(("truth", "nominal", "calibrated"))}}
@@ -122,43 +127,50 @@ def prognose_case(case: str, seed: int, args, calibration_dir: str | None, folde
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--work", type=Path, default=None,
-                    help="folder for the rigs' files and each case's figures; a case done there is not redone "
-                         "(default: a temporary folder)")
+    ap.add_argument("--work", type=Path, required=True,
+                    help="folder of the cases: WORK/CASE/{meas.csv, loads.csv, rig.json} (made with --oracle when "
+                         "missing; calibrate's benchmark keeps them with WORK/CASE/calibration/); a case's figures "
+                         "are kept there and not redone")
     ap.add_argument("--cases", nargs="+", default=list(CASES), help="conditions of the emulated rigs")
     ap.add_argument("--seed", type=int, default=5001,
-                    help="first seed of the rigs (no test or calibration set uses 5001+); case k starts at seed + k")
+                    help="with --oracle, first seed of the rigs made (no test or calibration set uses 5001+); "
+                         "case k starts at seed + k")
+    ap.add_argument("--rig-duration", type=float, default=30.0,
+                    help="with --oracle, length of the rigs' runs made [s] (default 30, calibrate's)")
     ap.add_argument("--duration", type=float, default=10.0,
-                    help="length of the rig's run and of the twin's [s] (default 10, the twin's own)")
-    ap.add_argument("--oracle", action="store_true", help="calibrate each rig from its true parameters")
-    ap.add_argument("--calibration", nargs="+", default=(), metavar="CASE=DIR", help="calibrate's directory per case")
+                    help="length of the twin's reconfigured runs [s] (default 10, the twin's own)")
+    ap.add_argument("--oracle", action="store_true",
+                    help="calibrate each rig from its true parameters (rig.json); else WORK/CASE/calibration/")
     ap.add_argument("--workers", type=int, default=2, help="processes for the fatigue prognoses")
     args = ap.parse_args(argv)
-    if args.oracle == bool(args.calibration):
-        ap.error("give --oracle or --calibration CASE=DIR ...")
     import json
-    import tempfile
 
+    from orchestrator.calibration.oracle import oracle_calibration
+    from orchestrator.calibration.result import read_calibration
+    from orchestrator.experiments.emulate import read_rig
     from orchestrator.experiments.io import write_json
 
-    given = dict(item.split("=", 1) for item in args.calibration)
-    work = args.work or Path(tempfile.mkdtemp(prefix="bench_twin_asset_"))
+    how = "oracle" if args.oracle else "calibrated"
     rows = []
     t0 = time.monotonic()
     for k, case in enumerate(args.cases):
-        if not args.oracle and case not in given:
-            print(f"{case}: no --calibration given, left out")
-            continue
-        folder = work / case
-        done = folder / ("figures_oracle.json" if args.oracle else "figures_calibrated.json")
+        folder = args.work / case
+        if not (folder / "rig.json").exists():
+            if not args.oracle:
+                print(f"{case}: no {folder / 'rig.json'}, left out")
+                continue
+            make_rig(case, args.seed + k, args.rig_duration, folder)
+        calibration = (oracle_calibration(read_rig(folder / "rig.json"), case) if args.oracle
+                       else read_calibration(folder / "calibration"))
+        done = folder / f"figures_{how}.json"
         row = json.loads(done.read_text()) if done.exists() else None
-        if row is None or row["duration"] != args.duration or row["calibration"] != (given.get(case) or "oracle"):
-            row = prognose_case(case, args.seed + k, args, given.get(case), folder)
+        if row is None or row["duration"] != args.duration:
+            row = prognose_case(case, folder, calibration, args)
             write_json(row, done)
         rows.append(row)
-        print(f"[{time.monotonic() - t0:5.0f} s] {case} seed {row['seed']} (truth {row['label']}) done", flush=True)
+        print(f"[{time.monotonic() - t0:5.0f} s] {case} done", flush=True)
     print()
-    print_table(rows, "oracle" if args.oracle else "calibrated")
+    print_table(rows, how)
     return 0
 
 
@@ -193,7 +205,7 @@ def print_table(rows: list, how: str) -> None:
             met[which] += [abs(row[f"{which}_life"]["equivalent_stress_Pa"] / row["truth_life"]["equivalent_stress_Pa"] - 1)
                            <= 0.10, 0.5 <= life <= 2.0]
             name = "nominal" if which == "nominal" else f"{how} ({row['calibrated_in']})"
-            print(f"| {row['case']} (seed {row['seed']}, truth {row['label']}) | {name} | {' | '.join(cells)} | {stress} | "
+            print(f"| {row['case']} ({row['rig_duration']:g} s) | {name} | {' | '.join(cells)} | {stress} | "
                   f"{_ratio(row[f'{which}_life']['min_life_s'], row['truth_life']['min_life_s'])} |")
     print()
     for row in rows:

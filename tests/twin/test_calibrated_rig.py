@@ -77,28 +77,28 @@ def test_a_calibration_in_another_condition_lends_only_the_rigs_parameters():
     assert applicable(values, "SS-M", "WH-L") == {"motor": {"R": 2.3}, "drillstring": {"E": 2.1e11, "n_segments": 12}}
 
 
-def test_calibrated_prognosis_reports_both_rigs_the_interval_and_the_parameters(whirl_rig, tmp_path):
+def test_a_calibration_from_another_condition_is_warned_about_and_reported(whirl_rig, tmp_path):
+    """The whole calibrated report, with the interval, is checked end to end in
+    twin_end_to_end_checks.py; here the part a calibration from another condition changes."""
     from orchestrator.twin.report import calibration_section
     from orchestrator.twin.twin import calibrated_prognosis
 
     root, _ = whirl_rig
     (tmp_path / "joint.toml").write_text(COARSE_JOINT)
     (root / "cal" / FIT_FIGURE).write_bytes(b"\x89PNG fit")
-    settings = TwinSettings(duration=4.0, calibration=str(root / "cal"), life_draws=2, workers=2,
+    settings = TwinSettings(duration=4.0, calibration=str(root / "cal"), life_draws=0,
                             geometry=str(tmp_path / "joint.toml"))
-    calibration = read_calibration(root / "cal")
-    part = calibrated_prognosis(calibration, "SS-M", settings, tmp_path)
+    part = calibrated_prognosis(read_calibration(root / "cal"), "SS-M", settings, tmp_path)
     cal = part["calibration"]
     assert cal["warning"] and "made in WH-L" in cal["warning"] and "operating point" in cal["warning"]
     assert {p["name"] for p in cal["parameters"]} >= {"motor.v", "drillstring.bit_mu_c", "drillstring.wall_clearance"}
     wob = next(p for p in cal["parameters"] if p["name"] == "drillstring.wob")
     assert wob["prior_low"] < wob["q05"] < wob["median"] < wob["q95"] < wob["prior_high"] and wob["identifiable"]
-    band = part["life_interval"]
-    assert band["draws"] == 2 and len(band["lives_s"]) == 2 and 0 < band["q05_s"] <= band["q95_s"] < np.inf
-    assert 0 < part["nominal_life_s"] < np.inf and part["nominal_and_interval_cost"]["prognoses"] == 3
+    assert part["life_interval"] is None and part["nominal_and_interval_cost"]["prognoses"] == 1
+    assert 0 < part["nominal_life_s"] < np.inf
     assert (tmp_path / "calibration_fit.png").read_bytes() == b"\x89PNG fit" and cal["fit_figure"] == "calibration_fit.png"
     page = "".join(calibration_section({**part, "identified_life_s": 3600.0}))
-    assert "drillstring.wob" in page and "5-95 % interval from 2 posterior draws" in page and "Warning" in page
+    assert "drillstring.wob" in page and "Warning: the calibration was made in WH-L" in page
     json.dumps(part)  # what report.json holds
 
 
