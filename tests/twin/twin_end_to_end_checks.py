@@ -209,3 +209,41 @@ def test_follow_reports_the_change_of_condition(trained, tmp_path):
     change = next(c for c in changes if c["to"] == "BB-M")
     assert 4.0 <= change["time_s"] <= 12.0  # the switch happens at 8 s
     assert 0 < change["life_hours"] < np.inf
+
+
+def test_twin_on_a_calibrated_rig(trained, measurement, tmp_path, capsys):
+    """--calibration: an oracle calibration of an emulated BB-M rig (its true values, 12 segments) makes
+    the twin prognose that rig, beside the nominal one, with a life interval from two posterior draws."""
+    import base64
+
+    from orchestrator.calibration.oracle import oracle_calibration
+    from orchestrator.calibration.result import FIT_FIGURE, write_calibration
+    from orchestrator.experiments.emulate import read_rig
+
+    _, model = trained
+    assert main(["emulate", "--scenario", "BB-M", "--seed", "4343", "--duration", "4", "--out", str(tmp_path / "m.csv"),
+                 "--rig", str(tmp_path / "rig.json")]) == 0
+    cal = write_calibration(oracle_calibration(read_rig(tmp_path / "rig.json"), "BB-M", n=50), tmp_path / "cal")
+    png = base64.b64decode("iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAQAAAC1HAwCAAAAC0lEQVR42mNkYAAAAAYAAjCB0C8AAAAASUVORK5CYII=")
+    (cal / FIT_FIGURE).write_bytes(png)
+    (tmp_path / "joint.toml").write_text("[mesh]\nfillet_size = 1.0\nfar_size = 1.0\n")
+    out = tmp_path / "calibrated"
+    capsys.readouterr()
+    assert main(["twin", "--input", str(measurement), "--model", str(model), "--out", str(out), "--window", "4",
+                 "--sim-duration", "5", "--calibration", str(cal), "--life-draws", "2", "--workers", "2",
+                 "--geometry", str(tmp_path / "joint.toml")]) == 0
+    printed = capsys.readouterr().out
+    p = json.loads((out / "report.json").read_text())["prognosis"]
+    assert p["rig"] == "calibrated" and p["conditions"]["BB-M"]["rig"] == "calibrated"
+    assert p["calibration"]["condition"] == "BB-M" and p["calibration"]["n_segments"] == 12
+    assert p["calibration"]["warning"] is None
+    band = p["life_interval"]
+    assert band["draws"] == 2 and 0 < band["q05_s"] <= band["median_s"] <= band["q95_s"] < np.inf
+    assert 0 < p["nominal_life_s"] < np.inf and p["nominal_life_s"] != p["identified_life_s"]
+    assert p["nominal_and_interval_cost"]["prognoses"] == 3
+    names = {row["name"] for row in p["calibration"]["parameters"]}
+    assert {"motor.v", "drillstring.wob", "drillstring.cam_step", "motor.R", "coupling.c_t"} <= names
+    assert "calibration_fit" in json.loads((out / "report.json").read_text())["figures"]
+    page = (out / "report.html").read_text()
+    assert "The calibrated rig" in page and "posterior median" in page and "on the nominal rig" in page
+    assert "calibrated rig (" in printed and "on the nominal rig" in printed and "5-95 %" in printed
