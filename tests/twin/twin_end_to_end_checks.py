@@ -211,6 +211,7 @@ def test_follow_reports_the_change_of_condition(trained, tmp_path):
     assert 0 < change["life_hours"] < np.inf
 
 
+@pytest.mark.slow  # five reconfigured runs and prognoses, two of them in a process pool: 293 s on a loaded machine
 def test_twin_on_a_calibrated_rig(trained, measurement, tmp_path, capsys):
     """--calibration: an oracle calibration of an emulated BB-M rig (its true values, 12 segments) makes
     the twin prognose that rig, beside the nominal one, with a life interval from two posterior draws."""
