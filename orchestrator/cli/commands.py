@@ -317,8 +317,9 @@ def register(subparsers) -> None:
                    help="the emulated rig's true bit-joint loads, before any DAQ (time [s], Fx, Fy, Fz [N], "
                         "Mx, My, Mz [N.m]; .csv or .parquet)")
     e.add_argument("--rig", metavar="FILE.json",
-                   help="the emulated rig's parameter values as {\"component.parameter\": value}: its operating "
-                        "point, every shifted parameter, the cam step and drillstring.n_segments")
+                   help="the emulated rig's parameter values as {\"component.parameter\": value}: every value "
+                        "its run was given (the operating point and the scenario's draws, every shifted parameter, "
+                        "the cam step, drillstring.n_segments)")
     e.add_argument("--segments", type=int, default=12, help="segments of the emulated rig (default 12)")
     e.add_argument("--max-shift", type=float, default=0.15, help="largest relative parameter shift (default 0.15)")
     e.add_argument("--cam-shift", type=float, default=0.15, help="largest relative cam-step shift (default 0.15)")
@@ -347,7 +348,8 @@ def register(subparsers) -> None:
                         "count over the condition's scenario), beside the nominal rig and with a life interval")
     t.add_argument("--life-draws", type=int, default=8, metavar="K",
                    help="with --calibration: posterior parameter sets propagated into the 5-95 %% life interval, "
-                        "each one reconfigured run and one fatigue prognosis (default 8; 0: no interval)")
+                        "each one reconfigured run from an initial state of its own and one fatigue prognosis "
+                        "(default 8; 0: no interval)")
     t.add_argument("--workers", type=int, default=None,
                    help="with --calibration: local processes for the nominal run and the draws (default: one per core)")
     t.add_argument("--max-idle", type=float, default=None, help="with --follow: stop after this many seconds without new rows")

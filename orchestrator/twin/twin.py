@@ -15,7 +15,8 @@ simulation -> bit-joint load history -> remaining fatigue life, with a report.
    condition, the posterior-weighted life (damage rates weighted by the posteriors) and the worst
    plausible life (the shortest among the plausible conditions). On a calibrated rig, also the
    identified condition's life on the nominal rig and the 5-95 % life interval propagated from the
-   calibration's posterior (``life_draws`` parameter sets, prognosed in parallel processes).
+   calibration's posterior (``life_draws`` parameter sets, each from an initial state of its own,
+   prognosed in parallel processes).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import io
 import json
 import logging
 import shutil
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -183,18 +184,18 @@ def _prognose(condition: str, settings: TwinSettings, overrides: dict | None) ->
             "label_by_truth": record["label_by_truth"]}
 
 
-def prognose_many(condition: str, settings: TwinSettings, overrides: list) -> list[dict]:
-    """:func:`_prognose` for each parameter set of ``overrides``, in local processes (``settings.workers``,
-    default one per core) when there are several; in order."""
+def prognose_many(condition: str, jobs: list) -> list[dict]:
+    """:func:`_prognose` for each ``(settings, overrides)`` of ``jobs``, in local processes (the first
+    job's ``workers``, default one per core) when there are several; in order."""
     import multiprocessing as mp
     import os
     from concurrent.futures import ProcessPoolExecutor
 
-    workers = min(settings.workers or os.cpu_count() or 1, len(overrides))
+    workers = min(jobs[0][0].workers or os.cpu_count() or 1, len(jobs))
     if workers <= 1:
-        return [_prognose(condition, settings, o) for o in overrides]
+        return [_prognose(condition, settings, o) for settings, o in jobs]
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        return list(pool.map(_prognose, [condition] * len(overrides), [settings] * len(overrides), overrides))
+        return list(pool.map(_prognose, [condition] * len(jobs), *zip(*jobs)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -314,11 +315,15 @@ def calibrated_prognosis(calibration, condition: str, settings: TwinSettings, ou
         warning = (f"the calibration was made in {calibration.condition}, the measurement is {condition}: only the "
                    f"rig's parameters are used, not its operating point; calibrate in {condition} for the rest")
         log.warning("%s", warning)
-    # the nominal rig's run and the posterior draws' runs share one pool: they are the twin's costly part
+    # The nominal rig's run and the posterior draws' runs share one pool: they are the twin's costly
+    # part. Each draw also starts from an initial state of its own (the seed's cam phase and lateral
+    # offset): the rig's motion has coexisting attractors (at SS-M's true parameters the std of Fz
+    # differs by 34 % between initial states, in 10 s as in 30 s runs), and no calibration of
+    # statistics determines which one the rig's motion started into.
     t0 = time.monotonic()
-    draws = [applicable(d, calibration.condition, condition)
-             for d in calibration.draws(settings.life_draws, seed=settings.seed)] if settings.life_draws else []
-    nominal, *drawn = prognose_many(condition, settings, [None] + draws)
+    draws = [(replace(settings, seed=settings.seed + 1 + i), applicable(d, calibration.condition, condition))
+             for i, d in enumerate(calibration.draws(settings.life_draws, seed=settings.seed))] if settings.life_draws else []
+    nominal, *drawn = prognose_many(condition, [(settings, None)] + draws)
     lives = np.array([r["min_life_s"] for r in drawn])
     interval = {"q05_s": float(np.quantile(lives, 0.05)), "median_s": float(np.median(lives)),
                 "q95_s": float(np.quantile(lives, 0.95)), "draws": len(draws), "lives_s": lives.tolist(),
