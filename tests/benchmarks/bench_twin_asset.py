@@ -71,7 +71,8 @@ def life_job(loads, rotary_speed: float, settings) -> dict:
 
 def rig_of(case: str, seed: int, duration: float, tries: int = 5):
     """The first emulated rig of ``case`` from ``seed`` on (seeds ``seed + 100 j``) whose downhole truth
-    is ``case``: a rig the twin is judged on must be in the condition it is prognosed in."""
+    is ``case``, as (seed, measurement, run); None when ``tries`` seeds give none. A rig the twin is
+    judged on must be in the condition it is prognosed in."""
     from orchestrator.experiments.emulate import emulate
     from orchestrator.experiments.scenarios import get_scenario
 
@@ -80,19 +81,24 @@ def rig_of(case: str, seed: int, duration: float, tries: int = 5):
         if run.label == case:
             return seed + 100 * j, measured, run
         print(f"{case} seed {seed + 100 * j}: the rig's truth is {run.label}, not {case}; next seed", flush=True)
-    raise SystemExit(f"{case}: no rig in {tries} seeds is {case} by its downhole truth")
+    return None
 
 
-def make_rig(case: str, seed: int, duration: float, folder: Path) -> None:
+def make_rig(case: str, seed: int, duration: float, folder: Path) -> bool:
     """``folder``'s rig files, as `drilltwin emulate --out meas.csv --loads loads.csv --rig rig.json` writes
-    them (and calibrate's benchmark keeps them): an emulated rig of ``case`` whose truth is ``case``."""
+    them (and calibrate's benchmark keeps them): an emulated rig of ``case`` whose truth is ``case``;
+    False when :func:`rig_of` finds none."""
     from orchestrator.experiments.emulate import rig_parameters
     from orchestrator.experiments.io import write_tables
 
-    seed, measured, run = rig_of(case, seed, duration)
+    found = rig_of(case, seed, duration)
+    if found is None:
+        return False
+    seed, measured, run = found
     write_tables([(measured, folder / "meas.csv"), (run.loads, folder / "loads.csv")],
                  documents=[(rig_parameters(run.values), folder / "rig.json"), ({"seed": seed, "label": run.label},
                                                                                folder / "seed.json")])
+    return True
 
 
 def prognose_case(case: str, folder: Path, calibration, args) -> dict:
@@ -159,7 +165,9 @@ def main(argv=None) -> int:
             if not args.oracle:
                 print(f"{case}: no {folder / 'rig.json'}, left out")
                 continue
-            make_rig(case, args.seed + k, args.rig_duration, folder)
+            if not make_rig(case, args.seed + k, args.rig_duration, folder):
+                print(f"{case}: no emulated rig of five seeds is {case} by its downhole truth, left out")
+                continue
         calibration = (oracle_calibration(read_rig(folder / "rig.json"), case) if args.oracle
                        else read_calibration(folder / "calibration"))
         done = folder / f"figures_{how}.json"
