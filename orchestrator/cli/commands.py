@@ -15,10 +15,11 @@ log = logging.getLogger(__name__)
 COARSE_STEP = 5e-3
 
 
-def _outputs_must_differ(*paths):
-    real = [Path(p).resolve() for p in paths if p]
-    if len(set(real)) != len(real):
-        raise InputError("--out, --loads and --truth must name different files")
+def _outputs_must_differ(paths: dict):
+    """``paths`` maps each output option to its file (None when not asked for)."""
+    given = {opt: Path(p).resolve() for opt, p in paths.items() if p}
+    if len(set(given.values())) != len(given):
+        raise InputError(f"{', '.join(given)} must name different files")
 
 
 def _simulate(args) -> int:
@@ -35,7 +36,7 @@ def _simulate(args) -> int:
         log.warning("a %g s run ends within %s's settling time of %g s, after which the downhole truth is "
                     "measured: it gives no truth label", duration, scenario.name, scenario.settle)
     check_seed(args.seed)
-    _outputs_must_differ(args.out, args.loads, args.truth)
+    _outputs_must_differ({"--out": args.out, "--loads": args.loads, "--truth": args.truth})
     for p in (args.out, args.loads, args.truth):
         if p:
             check_writable(p)  # before the run, not after it
@@ -82,13 +83,19 @@ def _simulate(args) -> int:
 
 def _emulate(args) -> int:
     from classifiers.daq import DAQSettings
+    from fmus.files import check_output_file
 
-    from orchestrator.experiments.emulate import Perturbation, emulate
-    from orchestrator.experiments.io import check_writable, write_table
+    from orchestrator.experiments.emulate import Perturbation, emulate, rig_parameters
+    from orchestrator.experiments.io import check_writable, write_tables
     from orchestrator.experiments.run import check_duration, progress_bar
     from orchestrator.experiments.scenarios import check_seed, get_scenario
 
-    check_writable(args.out)
+    _outputs_must_differ({"--out": args.out, "--loads": args.loads, "--rig": args.rig})
+    for p in (args.out, args.loads):
+        if p:
+            check_writable(p)
+    if args.rig:
+        check_output_file(args.rig, (".json",))
     scenario = get_scenario(args.scenario)
     check_duration(scenario, args.duration)
     check_seed(args.seed)
@@ -99,8 +106,11 @@ def _emulate(args) -> int:
         raise InputError(str(exc)) from None
     measured, run = emulate(scenario, args.seed, args.duration, perturbation, daq,
                             progress=progress_bar(f"emulating {scenario.name} seed {args.seed}"))
-    write_table(measured, args.out)
-    print(f"{scenario.name} seed {args.seed} on the emulated rig: downhole truth says {run.label}; wrote {args.out}")
+    # all or none: the measurement, the rig's true loads and its parameters describe one asset
+    written = write_tables([(measured, args.out)] + ([(run.loads, args.loads)] if args.loads else []),
+                           documents=[(rig_parameters(run.values), args.rig)] if args.rig else ())
+    print(f"{scenario.name} seed {args.seed} on the emulated rig: downhole truth says {run.label}; "
+          f"wrote {', '.join(map(str, written))}")
     return 0
 
 
@@ -112,11 +122,31 @@ def _twin(args) -> int:
 
     if bool(args.input) == bool(args.follow):
         raise InputError("give --input FILE, or --follow FILE for a file that is still being written")
+    if args.follow and args.calibration:
+        raise InputError("--calibration goes with --input: --follow prognoses the nominal rig")
+    if args.calibration:
+        from orchestrator.calibration.result import read_calibration
+
+        read_calibration(args.calibration)  # a missing or malformed one is refused before any work
     check_output_dir(args.out)
     settings = TwinSettings(window_s=args.window, hop_s=args.hop, duration=args.sim_duration, seed=args.seed,
-                            geometry=args.geometry, material=args.material)
+                            geometry=args.geometry, material=args.material, calibration=args.calibration,
+                            life_draws=args.life_draws, workers=args.workers)
+    if (args.recalibrate or args.budget is not None) and not args.follow:
+        raise InputError("--recalibrate and --budget go with --follow")
     if args.follow:
-        follow(args.follow, args.model, args.out, settings, max_idle_s=args.max_idle)
+        on_drift = None
+        if args.recalibrate:
+            from orchestrator.calibration.calibrate import plan
+            from orchestrator.calibration.rig import DEFAULT_BUDGET, rig_parameters
+            from orchestrator.experiments.scenarios import library
+            from orchestrator.twin.follow import recalibrating
+
+            budget = DEFAULT_BUDGET if args.budget is None else args.budget
+            # refused before following: a budget too small for the condition with the most parameters
+            plan(budget, max(len(rig_parameters(sc)[0]) for sc in library().values()), True)
+            on_drift = recalibrating(args.out, budget, args.workers)
+        follow(args.follow, args.model, args.out, settings, max_idle_s=args.max_idle, on_drift=on_drift)
         return 0
     report = run_twin(args.input, args.model, args.out, settings, progress=sys.stderr.isatty())
     print(f"report: {Path(args.out) / 'report.html'}")
@@ -175,9 +205,7 @@ def _scenarios(args) -> int:
 
     from fmus.physics import ports
 
-    units = {}  # component.variable -> its unit, from the port contract
-    for c in ports.COMPONENTS:
-        units.update({f"{c.instance}.{q.name}": q.unit for q in c.parameters + c.ports})
+    units = ports.units()
 
     def unit(key):
         u = units.get(key, "1")
@@ -291,12 +319,21 @@ def register(subparsers) -> None:
                     "training model (more segments; stiffness, damping, friction and motor constants "
                     "shifted by up to --max-shift; a different cam step), recorded through the DAQ model "
                     "(anti-alias filter, sampling, 12-bit quantisation over the sensor ranges, noise, gain "
-                    "and offset error). Same CSV schema as `simulate`.")
+                    "and offset error). Same CSV schema as `simulate`. With --loads and --rig, also the rig's "
+                    "true bit-joint loads and its parameter values, to check a twin against an asset whose "
+                    "truth is known; the files are written all or none.")
     e.add_argument("--scenario", required=True, help="scenario name (see `drilltwin scenarios`) or a .toml file")
     e.add_argument("--seed", type=int, default=0, help="seed of the run and of the rig's differences (default 0)")
     e.add_argument("--duration", type=float, default=None,
                    help="simulated time [s], longer than the scenario's settling time (default: the scenario's)")
     e.add_argument("--out", required=True, metavar="FILE", help="emulated measurement (.csv or .parquet)")
+    e.add_argument("--loads", metavar="FILE",
+                   help="the emulated rig's true bit-joint loads, before any DAQ (time [s], Fx, Fy, Fz [N], "
+                        "Mx, My, Mz [N.m]; .csv or .parquet)")
+    e.add_argument("--rig", metavar="FILE.json",
+                   help="the emulated rig's parameter values as {\"component.parameter\": value}: every value "
+                        "its run was given (the operating point and the scenario's draws, every shifted parameter, "
+                        "the cam step, drillstring.n_segments)")
     e.add_argument("--segments", type=int, default=12, help="segments of the emulated rig (default 12)")
     e.add_argument("--max-shift", type=float, default=0.15, help="largest relative parameter shift (default 0.15)")
     e.add_argument("--cam-shift", type=float, default=0.15, help="largest relative cam-step shift (default 0.15)")
@@ -308,10 +345,11 @@ def register(subparsers) -> None:
         description="Classify the measured surface signals (HMM bank), re-run the bond-graph system in every "
                     "plausible condition to get the bit-joint load history (kept in a database and reused), "
                     "run the fatigue prognosis and write report.html, report.json, loads.csv and the VTU life "
-                    "field. With --follow, keep classifying a file as rows are appended (only the new rows are read "
-                    "at each poll) and report, with their time, changes of condition (with the new prognosis), "
-                    "parameter drifts (the statistics that moved) and sensor faults; DIR/follow.json says how "
-                    "far the twin has read.")
+                    "field. With --calibration, on the calibrated rig. With --follow, keep classifying a file as "
+                    "rows are appended (only the new rows are read at each poll) and report, with their time, "
+                    "changes of condition (with the new prognosis), parameter drifts (the statistics that moved; "
+                    "with --recalibrate, the parameters) and sensor faults; DIR/follow.json says how far the twin "
+                    "has read.")
     t.add_argument("--input", metavar="FILE", help="measurement CSV (or Parquet)")
     t.add_argument("--follow", metavar="FILE", help="measurement CSV still being written (live DAQ)")
     t.add_argument("--model", required=True, metavar="MODEL", help="model directory from `drilltwin train`")
@@ -322,7 +360,22 @@ def register(subparsers) -> None:
     t.add_argument("--seed", type=int, default=0, help="seed of the reconfigured runs")
     t.add_argument("--geometry", metavar="FILE.toml", help="joint geometry for the fatigue model")
     t.add_argument("--material", metavar="FILE.toml", help="material data for the fatigue model")
+    t.add_argument("--calibration", metavar="DIR",
+                   help="calibration from `drilltwin calibrate`: prognose the calibrated rig (its values and segment "
+                        "count over the condition's scenario), beside the nominal rig and with a life interval")
+    t.add_argument("--life-draws", type=int, default=8, metavar="K",
+                   help="with --calibration: posterior parameter sets propagated into the 5-95 %% life interval, "
+                        "each one reconfigured run from an initial state of its own and one fatigue prognosis "
+                        "(default 8; 0: no interval)")
+    t.add_argument("--workers", type=int, default=None,
+                   help="with --calibration: local processes for the nominal run and the draws (default: one per core)")
     t.add_argument("--max-idle", type=float, default=None, help="with --follow: stop after this many seconds without new rows")
+    t.add_argument("--recalibrate", action="store_true",
+                   help="with --follow: at a parameter drift, calibrate the rig on the rows before and after its onset "
+                        "(`drilltwin calibrate`) and report the parameters that moved, writing both calibrations "
+                        "to DIR/drift_<onset>s/")
+    t.add_argument("--budget", type=int, default=None, metavar="N",
+                   help="with --recalibrate: co-simulations per calibration (default: calibrate's)")
     t.set_defaults(handler=_twin)
     dm = subparsers.add_parser(
         "demo", help="the whole twin on a fresh machine: FMUs, training set, training, an emulated measurement, the report",

@@ -1,0 +1,229 @@
+"""Benchmark of the twin against the asset (issue 16, "Twin against the asset"): emulated rigs on
+unseen seeds, whose true bit-joint loads are kept, prognosed by the nominal twin and by the twin on
+the calibrated rig.
+
+Targets: on the calibrated rig, the std of Fz, Mz and the bending moment after the start-up (where
+the channel is excited) and the equivalent stress on the critical plane within 10 % of those from
+the rig's true loads; the remaining life within a factor of 2 of the true loads' life, by the same
+fatigue model.
+
+    python tests/benchmarks/bench_twin_asset.py --oracle --work WORK      # the ceiling: true parameters
+    python tests/benchmarks/bench_twin_asset.py --work CAL_WORK           # calibrate's benchmark's cases
+
+``--oracle`` calibrates each rig from its own ``drilltwin emulate --rig`` file
+(:mod:`orchestrator.calibration.oracle`: its true operating point, shifted parameters, cam step and
+segment count, with a 2 % spread); what remains is what the twin's machinery and its model form
+allow, the ceiling for any calibration: the twin's run starts from its own initial state (the cam
+phase and lateral offset no calibration determines), so it is another realisation of the rig's
+motion. Without ``--oracle``, each case's ``WORK/CASE/calibration/`` is the one `drilltwin
+calibrate` made from ``WORK/CASE/meas.csv`` (``tests/benchmarks/bench_calibration.py --work WORK``
+keeps both, with the rig's ``loads.csv`` and ``rig.json``). The condition is the case's own (every
+class was identified right in the issue's table), so no classifier is trained. The rig's true loads
+are ``WORK/CASE/loads.csv``; its speed for the fatigue model is the measured one.
+
+Errors are twin / truth - 1; the life ratio is twin / truth. A channel counts as excited when the
+nominal stress amplitude it causes in the string (std of 4 Fz / (pi d^2), 16 Mz / (pi d^3),
+32 M / (pi d^3) for the joint's string diameter d) is at least ``EXCITED`` of the largest of the
+three on the rig: below that it does not matter to the fatigue, and its std is noise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path[:0] = [str(ROOT)]
+
+#: A channel whose stress amplitude is below this fraction of the largest is "not excited" (the issue's table).
+EXCITED = 0.1
+CASES = ("SS-M", "BB-M", "WH-L")
+CHANNELS = ("Fz", "Mz", "bending")
+
+
+def amplitudes(loads, settle: float) -> dict:
+    """Per channel: std after ``settle`` s (Fz [N], Mz and the bending moment |(Mx, My)| [N.m])."""
+    late = loads[loads["time"] >= settle]
+    series = {"Fz": late["Fz"], "Mz": late["Mz"], "bending": np.hypot(late["Mx"], late["My"])}
+    return {k: float(np.std(v, ddof=1)) for k, v in series.items()}
+
+
+def excited(truth: dict) -> dict:
+    """Whether each channel of the rig's loads is excited, by the nominal stress amplitude it causes."""
+    from fatigue.geometry import load_joint
+
+    d = load_joint()[0].string_diameter
+    stress = {"Fz": 4 * truth["Fz"] / (np.pi * d**2), "Mz": 16 * truth["Mz"] / (np.pi * d**3),
+              "bending": 32 * truth["bending"] / (np.pi * d**3)}
+    top = max(stress.values())
+    return {k: v >= EXCITED * top for k, v in stress.items()}
+
+
+def life_job(loads, rotary_speed: float, settings) -> dict:
+    from orchestrator.twin.twin import joint_life
+
+    return joint_life(loads, rotary_speed, settings)
+
+
+def rig_of(case: str, seed: int, duration: float, tries: int = 5):
+    """The first emulated rig of ``case`` from ``seed`` on (seeds ``seed + 100 j``) whose downhole truth
+    is ``case``, as (seed, measurement, run); None when ``tries`` seeds give none. A rig the twin is
+    judged on must be in the condition it is prognosed in."""
+    from orchestrator.experiments.emulate import emulate
+    from orchestrator.experiments.scenarios import get_scenario
+
+    for j in range(tries):
+        measured, run = emulate(get_scenario(case), seed + 100 * j, duration)
+        if run.label == case:
+            return seed + 100 * j, measured, run
+        print(f"{case} seed {seed + 100 * j}: the rig's truth is {run.label}, not {case}; next seed", flush=True)
+    return None
+
+
+def make_rig(case: str, seed: int, duration: float, folder: Path) -> bool:
+    """``folder``'s rig files, as `drilltwin emulate --out meas.csv --loads loads.csv --rig rig.json` writes
+    them (and calibrate's benchmark keeps them): an emulated rig of ``case`` whose truth is ``case``;
+    False when :func:`rig_of` finds none."""
+    from orchestrator.experiments.emulate import rig_parameters
+    from orchestrator.experiments.io import write_tables
+
+    found = rig_of(case, seed, duration)
+    if found is None:
+        return False
+    seed, measured, run = found
+    write_tables([(measured, folder / "meas.csv"), (run.loads, folder / "loads.csv")],
+                 documents=[(rig_parameters(run.values), folder / "rig.json"), ({"seed": seed, "label": run.label},
+                                                                               folder / "seed.json")])
+    return True
+
+
+def prognose_case(case: str, folder: Path, calibration, args) -> dict:
+    """One case's figures: the rig's true loads and life (from ``folder``'s rig files), the nominal
+    twin's and the twin's on the ``calibration``'s rig."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    import pandas as pd
+
+    from orchestrator.twin.twin import TwinSettings, applicable, load_history
+
+    settings = TwinSettings(duration=args.duration)
+    meas, true_loads = pd.read_csv(folder / "meas.csv"), pd.read_csv(folder / "loads.csv")
+    speed = meas["rotary_speed"][meas["time"] >= settings.settle].mean()  # measured: what the asset's owner has
+    nominal, nominal_record, _ = load_history(case, settings)
+    calibrated, record, _ = load_history(case, settings, overrides=applicable(calibration.values(),
+                                                                              calibration.condition, case))
+    truth = true_loads[true_loads["time"] >= settings.settle].reset_index(drop=True)
+    jobs = [(truth, float(speed)), (nominal, nominal_record["mean_rotary_speed"]),
+            (calibrated, record["mean_rotary_speed"])]
+    with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as pool:
+        lives = list(pool.map(life_job, [j[0] for j in jobs], [j[1] for j in jobs], [settings] * len(jobs)))
+    keep = ("min_life_s", "min_life_hours", "equivalent_stress_Pa")
+    return {"case": case, "rig_duration": float(true_loads["time"].iloc[-1]), "duration": args.duration,
+            "calibrated_in": calibration.condition, "nominal_label": nominal_record["label_by_truth"],
+            "calibrated_label": record["label_by_truth"],
+            "truth": amplitudes(truth, 0.0), "nominal": amplitudes(nominal, 0.0),
+            "calibrated": amplitudes(calibrated, 0.0),
+            **{f"{w}_life": {k: lives[j][k] for k in keep} for j, w in enumerate(("truth", "nominal", "calibrated"))}}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--work", type=Path, required=True,
+                    help="folder of the cases: WORK/CASE/{meas.csv, loads.csv, rig.json} (made with --oracle when "
+                         "missing; calibrate's benchmark keeps them with WORK/CASE/calibration/); a case's figures "
+                         "are kept there and not redone")
+    ap.add_argument("--cases", nargs="+", default=list(CASES), help="conditions of the emulated rigs")
+    ap.add_argument("--seed", type=int, default=5001,
+                    help="with --oracle, first seed of the rigs made (no test or calibration set uses 5001+); "
+                         "case k starts at seed + k")
+    ap.add_argument("--rig-duration", type=float, default=30.0,
+                    help="with --oracle, length of the rigs' runs made [s] (default 30, calibrate's)")
+    ap.add_argument("--duration", type=float, default=10.0,
+                    help="length of the twin's reconfigured runs [s] (default 10, the twin's own)")
+    ap.add_argument("--oracle", action="store_true",
+                    help="calibrate each rig from its true parameters (rig.json); else WORK/CASE/calibration/")
+    ap.add_argument("--workers", type=int, default=2, help="processes for the fatigue prognoses")
+    args = ap.parse_args(argv)
+    import json
+
+    from orchestrator.calibration.oracle import oracle_calibration
+    from orchestrator.calibration.result import read_calibration
+    from orchestrator.experiments.emulate import read_rig
+    from orchestrator.experiments.io import write_json
+
+    how = "oracle" if args.oracle else "calibrated"
+    rows = []
+    t0 = time.monotonic()
+    for k, case in enumerate(args.cases):
+        folder = args.work / case
+        if not (folder / "rig.json").exists():
+            if not args.oracle:
+                print(f"{case}: no {folder / 'rig.json'}, left out")
+                continue
+            if not make_rig(case, args.seed + k, args.rig_duration, folder):
+                print(f"{case}: no emulated rig of five seeds is {case} by its downhole truth, left out")
+                continue
+        calibration = (oracle_calibration(read_rig(folder / "rig.json"), case) if args.oracle
+                       else read_calibration(folder / "calibration"))
+        done = folder / f"figures_{how}.json"
+        row = json.loads(done.read_text()) if done.exists() else None
+        if row is None or row["duration"] != args.duration:
+            row = prognose_case(case, folder, calibration, args)
+            write_json(row, done)
+        rows.append(row)
+        print(f"[{time.monotonic() - t0:5.0f} s] {case} done", flush=True)
+    print()
+    print_table(rows, how)
+    return 0
+
+
+def _error(twin: float, truth: float) -> str:
+    return f"{100 * (twin / truth - 1):+.0f} %"
+
+
+def _ratio(twin: float, truth: float) -> str:
+    r = twin / truth
+    return f"{r:.3g}x" if np.isfinite(r) else "inf"
+
+
+def print_table(rows: list, how: str) -> None:
+    print(f"| emulated rig (unseen seed) | twin | axial force std | torque std | bending std | equivalent stress "
+          f"on the critical plane | remaining life (twin / truth) |")
+    print("|---|---|---|---|---|---|---|")
+    met = {"nominal": [], "calibrated": []}
+    for row in rows:
+        on = excited(row["truth"])
+        for which in ("nominal", "calibrated"):
+            cells = []
+            for ch in CHANNELS:
+                std = row["truth"][ch]
+                err = _error(row[which][ch], std)
+                if not on[ch]:
+                    cells.append(f"(not excited: {err})")
+                    continue
+                cells.append(err)
+                met[which].append(abs(row[which][ch] / std - 1) <= 0.10)
+            stress = _error(row[f"{which}_life"]["equivalent_stress_Pa"], row["truth_life"]["equivalent_stress_Pa"])
+            life = row[f"{which}_life"]["min_life_s"] / row["truth_life"]["min_life_s"]
+            met[which] += [abs(row[f"{which}_life"]["equivalent_stress_Pa"] / row["truth_life"]["equivalent_stress_Pa"] - 1)
+                           <= 0.10, 0.5 <= life <= 2.0]
+            name = "nominal" if which == "nominal" else f"{how} ({row['calibrated_in']})"
+            print(f"| {row['case']} ({row['rig_duration']:g} s) | {name} | {' | '.join(cells)} | {stress} | "
+                  f"{_ratio(row[f'{which}_life']['min_life_s'], row['truth_life']['min_life_s'])} |")
+    print()
+    for row in rows:
+        print(f"{row['case']}: true life {row['truth_life']['min_life_hours']:.4g} h, equivalent stress "
+              f"{row['truth_life']['equivalent_stress_Pa'] / 1e6:.4g} MPa; true std Fz {row['truth']['Fz']:.4g} N, "
+              f"Mz {row['truth']['Mz']:.4g} N.m, bending {row['truth']['bending']:.4g} N.m")
+    for which, ok in met.items():
+        print(f"{which} twin: {sum(ok)} of {len(ok)} figures within target (10 % on amplitudes and stress, "
+              f"factor 2 on life)")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
