@@ -19,12 +19,11 @@ import numpy as np
 
 from fmus.errors import InputError
 
-from .result import CALIBRATION_JSON, POSTERIOR_CSV, Calibration
+from .result import CALIBRATION_JSON, FIT_FIGURE, POSTERIOR_CSV, Calibration
 
 CALIBRATED_SSV = "calibrated.ssv"
 CALIBRATED_SSP = "calibrated.ssp"
 LIBCOSIM_SSP = "calibrated-libcosim.ssp"
-FIT_PNG = "fit.png"
 
 
 def check_output_dir(directory) -> Path:
@@ -96,7 +95,7 @@ def write_calibration(directory, calibration: Calibration, system, fixed: dict, 
         calibrated = system.with_values(values)
         export_ssp(calibrated, tmp / CALIBRATED_SSP)
         export_ssp(calibrated, tmp / LIBCOSIM_SSP, system_connectors=False)
-        fit_figure(calibration, tmp / FIT_PNG)
+        fit_figure(calibration, tmp / FIT_FIGURE)
         if d.exists():
             d.rename(old)
         tmp.rename(d)

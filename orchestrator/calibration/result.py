@@ -133,8 +133,10 @@ class Calibration:
                 "fit": self.fit, "samples": POSTERIOR_CSV}
 
 
-def write_calibration(calibration: Calibration, directory) -> Path:
-    """Write ``calibration`` into ``directory`` (made if missing): its json and its posterior, all or none."""
+def save_estimates(calibration: Calibration, directory) -> Path:
+    """Write ``calibration``'s json and posterior into ``directory`` (made if missing), all or none:
+    what the twin reads. :func:`orchestrator.calibration.files.write_calibration` writes the whole
+    directory (with the SSP parameter set, the calibrated SSP and the fit figure)."""
     from orchestrator.experiments.io import write_tables
 
     d = Path(directory)

@@ -9,7 +9,7 @@ import pytest
 
 from fmus.errors import InputError
 from orchestrator.calibration.oracle import oracle_calibration
-from orchestrator.calibration.result import FIT_FIGURE, read_calibration, write_calibration
+from orchestrator.calibration.result import FIT_FIGURE, read_calibration, save_estimates
 from orchestrator.cli import main
 from orchestrator.twin.twin import TwinSettings, applicable, load_history, rig_calibration
 
@@ -44,7 +44,7 @@ def whirl_rig(tmp_path_factory):
     from orchestrator.experiments.emulate import read_rig
 
     calibration = oracle_calibration(read_rig(root / "rig.json"), "WH-L", spread=0.02, n=100)
-    write_calibration(calibration, root / "cal")
+    save_estimates(calibration, root / "cal")
     return root, pd.read_parquet(root / "loads.parquet")
 
 
@@ -129,6 +129,6 @@ def test_bad_calibration_directories_are_one_line_and_exit_2(tmp_path, capsys):
 
     wrong = Calibration("SS-M", (Estimate("drillstring.bit_mu", "1", Prior(0.3, 0.2, 0.4), 0.3, 0.29, 0.31, True),),
                         pd.DataFrame({"drillstring.bit_mu": [0.3], "weight": [1.0]}), {})
-    write_calibration(wrong, unknown)
+    save_estimates(wrong, unknown)
     with pytest.raises(InputError, match="bit_mu_c"):
         rig_calibration(TwinSettings(calibration=str(unknown)), meas, "SS-M")

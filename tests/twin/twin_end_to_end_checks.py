@@ -222,13 +222,13 @@ def test_twin_on_a_calibrated_rig(trained, measurement, tmp_path, capsys):
     import base64
 
     from orchestrator.calibration.oracle import oracle_calibration
-    from orchestrator.calibration.result import FIT_FIGURE, write_calibration
+    from orchestrator.calibration.result import FIT_FIGURE, save_estimates
     from orchestrator.experiments.emulate import read_rig
 
     _, model = trained
     assert main(["emulate", "--scenario", "BB-M", "--seed", "4343", "--duration", "4", "--out", str(tmp_path / "m.csv"),
                  "--rig", str(tmp_path / "rig.json")]) == 0
-    cal = write_calibration(oracle_calibration(read_rig(tmp_path / "rig.json"), "BB-M", n=50), tmp_path / "cal")
+    cal = save_estimates(oracle_calibration(read_rig(tmp_path / "rig.json"), "BB-M", n=50), tmp_path / "cal")
     png = base64.b64decode("iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAQAAAC1HAwCAAAAC0lEQVR42mNkYAAAAAYAAjCB0C8AAAAASUVORK5CYII=")
     (cal / FIT_FIGURE).write_bytes(png)
     (tmp_path / "joint.toml").write_text("[mesh]\nfillet_size = 1.0\nfar_size = 1.0\n")
