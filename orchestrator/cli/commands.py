@@ -124,6 +124,21 @@ def _twin(args) -> int:
         raise InputError("give --input FILE, or --follow FILE for a file that is still being written")
     if args.follow and args.calibration:
         raise InputError("--calibration goes with --input: --follow prognoses the nominal rig")
+    if args.calibrate and args.calibration:
+        raise InputError("--calibrate makes a calibration; --calibration DIR uses one: give one of them")
+    if args.recalibrate and not args.follow:
+        raise InputError("--recalibrate goes with --follow")
+    if args.budget is not None and not (args.recalibrate or args.calibrate):
+        raise InputError("--budget goes with --calibrate or --recalibrate")
+    if args.follow and args.calibrate:
+        raise InputError("--calibrate goes with --input: with --follow, --recalibrate calibrates at a drift")
+    if args.budget is not None:
+        from orchestrator.calibration.calibrate import plan
+        from orchestrator.calibration.rig import rig_parameters
+        from orchestrator.experiments.scenarios import library
+
+        # refused before any work: a budget too small for the condition with the most parameters
+        plan(args.budget, max(len(rig_parameters(sc)[0]) for sc in library().values()), True)
     if args.calibration:
         from orchestrator.calibration.result import read_calibration
 
@@ -131,20 +146,15 @@ def _twin(args) -> int:
     check_output_dir(args.out)
     settings = TwinSettings(window_s=args.window, hop_s=args.hop, duration=args.sim_duration, seed=args.seed,
                             geometry=args.geometry, material=args.material, calibration=args.calibration,
+                            calibrate=args.calibrate, budget=args.budget,
                             life_draws=args.life_draws, workers=args.workers)
-    if (args.recalibrate or args.budget is not None) and not args.follow:
-        raise InputError("--recalibrate and --budget go with --follow")
     if args.follow:
         on_drift = None
         if args.recalibrate:
-            from orchestrator.calibration.calibrate import plan
-            from orchestrator.calibration.rig import DEFAULT_BUDGET, rig_parameters
-            from orchestrator.experiments.scenarios import library
+            from orchestrator.calibration.rig import DEFAULT_BUDGET
             from orchestrator.twin.follow import recalibrating
 
             budget = DEFAULT_BUDGET if args.budget is None else args.budget
-            # refused before following: a budget too small for the condition with the most parameters
-            plan(budget, max(len(rig_parameters(sc)[0]) for sc in library().values()), True)
             on_drift = recalibrating(args.out, budget, args.workers)
         follow(args.follow, args.model, args.out, settings, max_idle_s=args.max_idle, on_drift=on_drift)
         return 0
@@ -363,6 +373,9 @@ def register(subparsers) -> None:
     t.add_argument("--calibration", metavar="DIR",
                    help="calibration from `drilltwin calibrate`: prognose the calibrated rig (its values and segment "
                         "count over the condition's scenario), beside the nominal rig and with a life interval")
+    t.add_argument("--calibrate", action="store_true",
+                   help="calibrate the rig on the measurement first (as `drilltwin calibrate` does, into "
+                        "DIR/calibration) and prognose the calibrated rig; about 10 CPU-minutes for 30 s of data")
     t.add_argument("--life-draws", type=int, default=8, metavar="K",
                    help="with --calibration: posterior parameter sets propagated into the 5-95 %% life interval, "
                         "each one reconfigured run from an initial state of its own and one fatigue prognosis "
@@ -375,7 +388,7 @@ def register(subparsers) -> None:
                         "(`drilltwin calibrate`) and report the parameters that moved, writing both calibrations "
                         "to DIR/drift_<onset>s/")
     t.add_argument("--budget", type=int, default=None, metavar="N",
-                   help="with --recalibrate: co-simulations per calibration (default: calibrate's)")
+                   help="with --calibrate or --recalibrate: co-simulations per calibration (default: calibrate's, 240)")
     t.set_defaults(handler=_twin)
     dm = subparsers.add_parser(
         "demo", help="the whole twin on a fresh machine: FMUs, training set, training, an emulated measurement, the report",

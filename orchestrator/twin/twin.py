@@ -56,6 +56,8 @@ class TwinSettings:
     geometry: str | None = None
     material: str | None = None
     calibration: str | None = None   # calibration directory: prognose the calibrated rig
+    calibrate: bool = False       # calibrate the rig on the measurement first (into the report's calibration/)
+    budget: int | None = None     # co-simulations of that calibration (default: calibrate's)
     life_draws: int = 8           # posterior parameter sets propagated into the life interval (0: none)
     workers: int | None = None    # local processes for the life interval (default: one per core)
 
@@ -64,6 +66,8 @@ class TwinSettings:
             raise InputError(f"the reconfigured run ({self.duration} s) must outlast its settling time ({self.settle} s)")
         if not 0 < self.min_posterior < 1:
             raise InputError(f"min_posterior must be in (0, 1), got {self.min_posterior}")
+        if self.calibrate and self.calibration is not None:
+            raise InputError("--calibrate makes a calibration; --calibration DIR uses one: give one of them")
         if self.life_draws < 0 or self.life_draws == 1:
             raise InputError(f"--life-draws must be 0 (no interval) or at least 2, got {self.life_draws}")
         if self.workers is not None and self.workers < 1:
@@ -125,19 +129,32 @@ def load_history(condition: str, settings: TwinSettings, progress=None,
 # ---------------------------------------------------------------------------------------------
 # 2b. the calibrated rig
 # ---------------------------------------------------------------------------------------------
-def rig_calibration(settings: TwinSettings, measurement, condition: str):
+def rig_calibration(settings: TwinSettings, measurement, condition: str, out_dir: Path | None = None):
     """The calibration of the rig that produced ``measurement``, whose condition is ``condition``: the
-    one in ``settings.calibration``, checked against the system, or None to prognose the nominal rig.
-
-    Where the twin would calibrate the rig itself when no directory is given: the place to call
-    :mod:`orchestrator.calibration`'s calibrator with the measurement and its condition.
+    one in ``settings.calibration``, checked against the system; with ``settings.calibrate``, one made
+    now from the measurement (:func:`orchestrator.calibration.rig.calibrate_rig`, written to
+    ``out_dir/calibration``); else None, to prognose the nominal rig.
     """
-    if settings.calibration is None:
-        return None
     from orchestrator.calibration.result import read_calibration
     from orchestrator.experiments.run import check_values
     from orchestrator.system.spec import builtin_system
 
+    if settings.calibrate:
+        from classifiers.measurements import read_measurements
+        from orchestrator.calibration.files import write_calibration
+        from orchestrator.calibration.rig import DEFAULT_BUDGET, calibrate_rig
+        from orchestrator.experiments.scenarios import get_scenario
+
+        system = builtin_system()
+        budget = DEFAULT_BUDGET if settings.budget is None else settings.budget
+        calibration, study, model = calibrate_rig(read_measurements(Path(measurement)), get_scenario(condition),
+                                                  system, budget=budget, workers=settings.workers,
+                                                  seed=settings.seed, source={"path": str(measurement)})
+        directory = write_calibration(Path(out_dir) / "calibration", calibration, system, model.values,
+                                      study.get("sensitivity"))
+        return read_calibration(directory)
+    if settings.calibration is None:
+        return None
     calibration = read_calibration(settings.calibration)
     try:
         check_values(builtin_system(), calibration.values())
@@ -273,7 +290,9 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
         (out / "loads.csv").unlink(missing_ok=True)
         shutil.rmtree(out / "fatigue", ignore_errors=True)
     else:
-        calibration = rig_calibration(settings, input_path, condition)
+        calibration = rig_calibration(settings, input_path, condition, out)
+        if settings.calibrate:  # the report names the calibration made now as it names a given one
+            settings = replace(settings, calibration=str(out / "calibration"), calibrate=False)
         plausible = [c for c, p in sorted(posterior.items(), key=lambda kv: -kv[1]) if p >= settings.min_posterior]
         lives, details = {}, {}
         for c in plausible:

@@ -121,14 +121,20 @@ def test_the_command_line_prints_changes_and_drifts_with_their_time(model, tmp_p
     assert np.isfinite(json.loads((tmp_path / "r" / "follow.json").read_text())["t_end"])
 
 
-def test_recalibrate_options_are_checked_before_any_following(model, tmp_path, capsys):
+def test_calibration_options_are_checked_before_any_work(model, tmp_path, capsys):
     path = tmp_path / "done.csv"
     _drifting_rig().iloc[:100].to_csv(path, index=False)
     out = tmp_path / "r"
     assert main(["twin", "--input", str(path), "--model", str(model), "--out", str(out), "--recalibrate"]) == 2
-    assert "--recalibrate and --budget go with --follow" in capsys.readouterr().err
+    assert "--recalibrate goes with --follow" in capsys.readouterr().err
     assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), "--recalibrate",
                  "--budget", "50", "--max-idle", "0.1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "too small for 21 parameters" in err[0], err
     assert not (out / "follow.json").exists()
+    assert main(["twin", "--input", str(path), "--model", str(model), "--out", str(out), "--calibrate",
+                 "--calibration", str(tmp_path)]) == 2
+    assert "give one of them" in capsys.readouterr().err
+    assert main(["twin", "--input", str(path), "--model", str(model), "--out", str(out), "--budget", "300"]) == 2
+    assert "--budget goes with --calibrate or --recalibrate" in capsys.readouterr().err
+    assert not out.exists()
