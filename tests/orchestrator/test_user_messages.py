@@ -118,7 +118,7 @@ def _report(condition="BB-M", labels=("UNKNOWN", "BB-M", "BB-M")):
                   "text": "no fatigue concern: the life exceeds any service life; fatigue safety factor 34.6"}
     prognosis = {"identified": condition, "identified_life_hours": 1.074e35, "weighted_life_s": 3.9e38,
                  "worst_life_s": 3.9e38, "worst_condition": condition,
-                 "conditions": {condition: {"assessment": assessment}}}
+                 "conditions": {condition: {"assessment": assessment}}, "calibration": None}
     return {"condition": condition, "posterior": {condition: 0.997}, "classification": {"windows": windows},
             "prognosis": prognosis}
 
@@ -133,6 +133,14 @@ def test_the_last_line_gives_the_condition_and_the_life():
                          "1.074e+35 h: no fatigue concern: the life exceeds any service life")
     unknown = dict(_report(labels=("UNKNOWN",) * 3), condition="UNKNOWN", prognosis=None, statement="no prognosis")
     assert summary_lines(unknown) == ["3 of 3 windows (100 %) UNKNOWN", "condition UNKNOWN: out of distribution: no prognosis"]
+    calibrated = _report()
+    calibrated["prognosis"].update(
+        calibration={"directory": "cal", "warning": None}, nominal_life_s=3600 * 2.0e33,
+        life_interval={"q05_s": 3600 * 5.0e34, "q95_s": 3600 * 4.0e35, "draws": 8})
+    lines = summary_lines(calibrated)
+    assert lines[0] == ("calibrated rig (cal): life 1.074e+35 h, 5-95 % 5e+34 to 4e+35 h over 8 posterior draws; "
+                        "on the nominal rig 2e+33 h")
+    assert lines[-1].startswith("condition BB-M: bit bounce, medium")
 
 
 class _Terminal:
