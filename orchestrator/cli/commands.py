@@ -191,7 +191,7 @@ def _demo(args) -> int:
     data = out / "training_set"
     manifest = generate(DatasetSpec(out=str(data.resolve()), classes=tuple(library()),
                                     runs_per_class=args.runs_per_class, duration=args.duration),
-                        workers=args.workers, progress=sys.stderr.isatty())
+                        workers=args.workers, progress=sys.stderr.isatty(), train_window=args.window)
     print(_dataset_summary(manifest, data))
     step("training the HMM bank")
     model = out / "model"

@@ -302,28 +302,34 @@ def check_resumable(spec: DatasetSpec, out: Path) -> None:
                          "give the same settings to complete it, or another --out")
 
 
-def warn_short_for_training(duration: float, settle: float) -> None:
-    """Warn when runs of ``duration`` s hold less than ``drilltwin train``'s default window after
-    their ``settle`` s start-up (which train leaves out): the set would be made, then refused."""
+def warn_short_for_training(duration: float, settle: float, window: float | None = None) -> None:
+    """Warn when runs of ``duration`` s hold less than the training window after their ``settle`` s
+    start-up (which train leaves out): the set would be made, then refused.  ``window`` is the one
+    the set will be trained with, if the caller knows it; else ``drilltwin train``'s default."""
     from classifiers import DEFAULT_WINDOW_S
 
     usable = duration - settle
-    if usable < DEFAULT_WINDOW_S:
+    if window is not None:
+        if usable < window:
+            log.warning("runs of %g s hold %g s after their %g s start-up, shorter than the %g s training window",
+                        duration, usable, settle, window)
+    elif usable < DEFAULT_WINDOW_S:
         log.warning("runs of %g s hold %g s after their %g s start-up, shorter than the %g s window `drilltwin train` "
                     "uses by default: train with --window %g, or use --duration %g", duration, usable, settle,
                     DEFAULT_WINDOW_S, usable, settle + DEFAULT_WINDOW_S)
 
 
 def generate(spec: DatasetSpec, workers: int | None = None, scheduler: str | None = None,
-             progress: bool = True) -> pd.DataFrame:
-    """Generate (or complete) the dataset ``spec``; returns the manifest."""
+             progress: bool = True, train_window: float | None = None) -> pd.DataFrame:
+    """Generate (or complete) the dataset ``spec``; returns the manifest.  ``train_window`` [s] is the
+    window the set will be trained with, when known (default: ``drilltwin train``'s)."""
     from .run import check_duration
     from .scenarios import get_scenario
 
     scenarios = {c: get_scenario(c) for c in spec.classes}  # unknown names fail before any work
     for s in scenarios.values():
         check_duration(s, spec.duration)
-    warn_short_for_training(spec.duration, max(s.settle for s in scenarios.values()))
+    warn_short_for_training(spec.duration, max(s.settle for s in scenarios.values()), train_window)
     names = {c: s.name for c, s in scenarios.items()}
     out = Path(spec.out)
     check_resumable(spec, out)

@@ -21,6 +21,18 @@ def test_dataset_warns_when_its_runs_hold_less_than_the_default_window(tmp_path,
     assert "--window 0.5" in warning[0] and "--duration 21" in warning[0]
 
 
+def test_a_set_made_for_a_window_it_holds_does_not_warn_and_one_it_does_not_hold_says_so(tmp_path, caplog):
+    """The demo trains its 12 s runs with an 8 s window: the default window's warning is not its."""
+    with caplog.at_level(logging.WARNING, logger="orchestrator.experiments.dataset"):
+        generate(DatasetSpec(out=str(tmp_path / "set"), classes=(str(BOUNCE),), runs_per_class=1, duration=1.5),
+                 workers=1, progress=False, train_window=0.5)
+        assert not [r for r in caplog.records if "window" in r.getMessage()]
+        generate(DatasetSpec(out=str(tmp_path / "set"), classes=(str(BOUNCE),), runs_per_class=1, duration=1.5),
+                 workers=1, progress=False, train_window=0.6)
+    warning = [r.getMessage() for r in caplog.records if "window" in r.getMessage()]
+    assert warning == ["runs of 1.5 s hold 0.5 s after their 1 s start-up, shorter than the 0.6 s training window"]
+
+
 def test_train_on_runs_shorter_than_the_window_names_both_ways_out(tmp_path, capsys):
     data = write_dataset(tmp_path / "set", seed=SEED, runs_per_class=2, duration=8.0, labels=("BB-M", "NORMAL"))
     code = main(["train", "--data", str(data), "--out", str(tmp_path / "model")])
