@@ -28,7 +28,7 @@ from tqdm import tqdm
 from fatigue.geometry import JointGeometry, MeshSettings
 from fatigue.mesh import JointMesh, build_mesh, rotation_permutation, rotation_z90
 from fmus.errors import InputError, SimulationError
-from fmus.physics._jit import cache_root
+from fmus.physics.jit import cache_root
 
 log = logging.getLogger(__name__)
 
@@ -292,7 +292,7 @@ def cache_key(geometry: JointGeometry, settings: MeshSettings, material: Elastic
 
 
 def default_cache_dir() -> Path:
-    """``fatigue`` in drilltwin's cache folder (:func:`fmus.physics._jit.cache_root`)."""
+    """``fatigue`` in drilltwin's cache folder (:func:`fmus.physics.jit.cache_root`)."""
     return cache_root() / "fatigue"
 
 

@@ -16,7 +16,7 @@ import sysconfig
 from dataclasses import dataclass
 from pathlib import Path
 
-from fmus.physics._jit import cache_root
+from fmus.physics.jit import cache_root
 from fmus.physics.requirements import REQUIREMENTS
 
 

@@ -137,6 +137,21 @@ def test_no_private_names_imported_across_modules():
     assert private == []
 
 
+def test_no_private_module_is_imported_from_another_package():
+    """A module whose name starts with ``_`` serves its own package only (``fmus.physics._x`` may be
+    imported by ``fmus.physics.*``, not by ``orchestrator``)."""
+    private = []
+    for module, targets in GRAPH.items():
+        for target in targets:
+            parts = target.split(".")
+            for i, part in enumerate(parts):
+                if part.startswith("_") and not part.startswith("__"):
+                    owner = ".".join(parts[:i])
+                    if not (module == owner or module.startswith(owner + ".")):
+                        private.append(f"{module} imports {target}")
+    assert private == []
+
+
 @pytest.mark.parametrize("source, expected", [
     ("from ..cosim.master import Slave\n", {"orchestrator.cosim.master"}),
     ("def f():\n    from orchestrator.experiments import scenarios\n", {"orchestrator.experiments.scenarios"}),

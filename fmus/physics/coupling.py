@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 
-from ._jit import njit
+from .jit import njit
 from .contract import INPUT, OUTPUT, Component, Port
 from .params import Param
 

@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 from .coupling import coupling_shortening, coupling_shortening_rate, coupling_transmitted_torque, partner_acceleration
 from .drillstring_layout import (
     CP_C, CP_CLEARANCE, CP_K, CP_MU_BRK, CP_MU_C, CP_RADIUS, CP_V_BRK, CP_VISC, MAX_SEGMENTS, P_BIT_MU_BRK,

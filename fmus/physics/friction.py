@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from ._jit import njit
+from .jit import njit
 
 SQRT_2E = math.sqrt(2.0 * math.e)
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from ._jit import njit
+from .jit import njit
 from .contract import INPUT, OUTPUT, Component, Port
 from .coupling import partner_acceleration
 from .params import Param

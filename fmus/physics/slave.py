@@ -21,7 +21,7 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ._jit import HAVE_NUMBA
+from .jit import HAVE_NUMBA
 from .params import validate
 from .contract import Component
 

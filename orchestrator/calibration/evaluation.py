@@ -244,7 +244,7 @@ class Evaluator:
 
 def default_cache() -> Path:
     """``$DRILLTWIN_CACHE/calibration``: the evaluations of every calibration."""
-    from fmus.physics._jit import cache_root
+    from fmus.physics.jit import cache_root
 
     return cache_root() / "calibration"
 

@@ -15,7 +15,7 @@ from pathlib import Path, PurePosixPath
 
 from fmus.errors import InputError, close_names
 from fmus.files import file_sha256
-from fmus.physics._jit import cache_root
+from fmus.physics.jit import cache_root
 
 from .archive import COMPLETE, check_expansion, evict, extract_checked, touch
 

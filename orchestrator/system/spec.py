@@ -10,7 +10,7 @@ from pathlib import Path
 
 from fmus.build import build_fmus, bundle_name
 from fmus.physics import ports
-from fmus.physics._jit import cache_root
+from fmus.physics.jit import cache_root
 from fmus.signals import INPUTS, MEASUREMENTS
 
 from orchestrator.cosim.fmu import load_fmu

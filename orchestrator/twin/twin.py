@@ -34,7 +34,7 @@ import pandas as pd
 from classifiers.labels import UNKNOWN
 from fmus.errors import InputError
 from fmus.files import file_sha256
-from fmus.physics._jit import cache_root
+from fmus.physics.jit import cache_root
 from fmus.signals import BIT_JOINT_LOADS, TIME
 
 from orchestrator.experiments.io import read_table, write_json, write_table

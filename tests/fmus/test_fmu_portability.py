@@ -75,10 +75,10 @@ def _in_process(fmu, start, read):
 
 #: The physics modules each FMU imports (its bundle's package, the FMU script imports it).
 OWN_PHYSICS = {
-    "Motor": {"requirements", "motor", "coupling", "contract", "params", "_jit", "slave"},
-    "FlexibleCoupling": {"requirements", "coupling", "contract", "params", "_jit", "slave"},
+    "Motor": {"requirements", "motor", "coupling", "contract", "params", "jit", "slave"},
+    "FlexibleCoupling": {"requirements", "coupling", "contract", "params", "jit", "slave"},
     "Drillstring": {"requirements", "drillstring", "drillstring_layout", "drillstring_kernels", "modal", "motor",
-                    "coupling", "friction", "contract", "params", "_jit", "slave"},
+                    "coupling", "friction", "contract", "params", "jit", "slave"},
 }
 
 LOADED_MODULES = """

@@ -104,7 +104,7 @@ def test_exported_archive_validates_and_describes_the_system(ssp_file, spec):
 
 
 def test_round_trip_keeps_connections_values_and_experiment(ssp_file, spec, tmp_path):
-    from fmus.physics._jit import cache_root
+    from fmus.physics.jit import cache_root
 
     back = read_ssp(ssp_file)
     assert all(cache_root() / "ssp" in p.parents for p in back.components.values())
