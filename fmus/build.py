@@ -6,8 +6,8 @@ The physics package travels inside each FMU's resources under a name that carrie
 hash, so FMUs of different drilltwin versions loaded in one process never share modules.
 
 pythonfmu reports every Python exception as fmi2Fatal; our errors (a bad parameter, a diverged run)
-are one instance's, fmi2Error. :func:`install_status_shim` puts a small C library
-(``status_shim.c``) in front of pythonfmu's in ``binaries/linux64``, which says so.
+are one instance's, fmi2Error. :func:`compile_status_shim` builds a small C library
+(``status_shim.c``) that goes in front of pythonfmu's in ``binaries/linux64`` (:func:`replace_library`) and says so.
 """
 
 from __future__ import annotations
@@ -68,21 +68,101 @@ def build_fmus(out_dir: Path, names: tuple[str, ...] = tuple(WRAPPERS)) -> dict[
     imports the FMU scripts it packages. The status shim is then compiled and installed in each
     (or, without gcc or the FMI headers, pythonfmu's library kept, with one warning).
     """
-    for name in names:
-        if name not in WRAPPERS:
-            raise InputError(f"unknown FMU {name!r}; known: {', '.join(WRAPPERS)}")
-    out_dir = Path(out_dir)
-    done = subprocess.run([sys.executable, "-m", "fmus.build", str(out_dir), *names],
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"building the FMUs failed:\n{done.stderr[-3000:]}")
-    built = {name: out_dir / f"{name}.fmu" for name in names}
+    check_names(names)
+    built = build_in_fresh_interpreter("fmus.build", out_dir, names, "the FMUs")
     with tempfile.TemporaryDirectory(prefix="drilltwin_shim_") as tmp:
         shim = compile_status_shim(Path(tmp))
         if shim is not None:
             for name, fmu in built.items():
-                install_status_shim(fmu, shim, name)
+                replace_library(fmu, shim, f"binaries/linux64/{name}.so", PYTHONFMU_LIBRARY)
     return built
+
+
+def check_names(names) -> None:
+    """Every name is a known FMU, else an InputError."""
+    for name in names:
+        if name not in WRAPPERS:
+            raise InputError(f"unknown FMU {name!r}; known: {', '.join(WRAPPERS)}")
+
+
+def build_in_fresh_interpreter(module: str, out_dir: Path, names: tuple[str, ...], what: str) -> dict[str, Path]:
+    """Run ``python -m module OUT_DIR NAMES...`` and return {model identifier: its FMU in out_dir}."""
+    out_dir = Path(out_dir)
+    done = subprocess.run([sys.executable, "-m", module, str(out_dir), *names], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"building {what} failed:\n{done.stderr[-3000:]}")
+    return {name: out_dir / f"{name}.fmu" for name in names}
+
+
+def stage_physics(stage: Path, bundle: str, leave_out: frozenset = frozenset()) -> Path:
+    """Copy the bundled physics modules (not :data:`NOT_BUNDLED`, not ``leave_out``) into the package
+    ``stage/bundle``, with the requirements file beside it; returns the package folder."""
+    pkg = stage / bundle
+    pkg.mkdir()
+    for f in PHYSICS_DIR.glob("*.py"):
+        if f.name not in NOT_BUNDLED | leave_out:
+            shutil.copy2(f, pkg / f.name)
+    (stage / "requirements.txt").write_text(requirements_txt())
+    return pkg
+
+
+def c_toolchain(version: int, consequence: str) -> tuple[str, Path] | None:
+    """gcc (or ``$CC``) and fmpy's FMI ``version`` headers, or None after one warning that names
+    what is missing and ``consequence`` (what the FMUs lose without their shim)."""
+    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    headers = fmi_headers(version)
+    missing = None
+    if not (sys.platform.startswith("linux") and sys.maxsize > 2**32):
+        missing = "the build host is not 64-bit Linux"
+    elif compiler is None:
+        missing = f"no C compiler ({os.environ.get('CC', 'gcc')}) is installed"
+    elif headers is None:
+        missing = f"fmpy ships no FMI {version}.0 headers (c-code/fmi{version}Functions.h)"
+    if missing:
+        log.warning("%s: %s", missing, consequence)
+        return None
+    return compiler, headers
+
+
+def compile_c(cmd: list[str], what: str) -> None:
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"compiling {what} failed ({' '.join(cmd)}):\n{done.stderr}")
+
+
+def replace_library(fmu: Path, shim: Path, library: str, stored_name: str) -> None:
+    """Make ``shim`` the FMU's binary ``library`` (an archive path), with the original stored beside
+    it under ``stored_name``, which the shim loads."""
+    with zipfile.ZipFile(fmu) as z:
+        entries = [(i, z.read(i.filename)) for i in z.infolist()]
+    tmp = fmu.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for info, data in entries:
+            if info.filename == library:
+                z.writestr(f"{library.rpartition('/')[0]}/{stored_name}", data)
+                data = shim.read_bytes()
+            z.writestr(info, data, zipfile.ZIP_DEFLATED)
+    tmp.replace(fmu)
+
+
+def read_model_description(fmu: Path) -> tuple[ET.Element, dict[str, bytes]]:
+    """The FMU's modelDescription.xml, parsed, and its other entries {name: bytes}."""
+    with zipfile.ZipFile(fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+        entries = {i.filename: z.read(i.filename) for i in z.infolist() if i.filename != "modelDescription.xml"}
+    return root, entries
+
+
+def write_fmu(dest: Path, root: ET.Element, entries: dict[str, bytes]) -> None:
+    """Write ``root`` as modelDescription.xml and ``entries`` into ``dest``, replacing it whole."""
+    ET.indent(root)
+    xml = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    tmp = dest.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("modelDescription.xml", xml)
+        for name, data in entries.items():
+            z.writestr(name, data)
+    tmp.replace(dest)
 
 
 def fmi_headers(version: int) -> Path | None:
@@ -100,41 +180,16 @@ def compile_status_shim(out_dir: Path) -> Path | None:
     """Compile ``status_shim.c`` into ``out_dir`` with gcc (or ``$CC``) against fmpy's FMI 2.0
     headers. Without a compiler or the headers, or off 64-bit Linux, returns None after one
     warning: the FMUs then keep pythonfmu's library and report errors as fmi2Fatal."""
-    compiler = shutil.which(os.environ.get("CC", "gcc"))
-    headers = fmi_headers(2)
-    missing = None
-    if not (sys.platform.startswith("linux") and sys.maxsize > 2**32):
-        missing = "the build host is not 64-bit Linux"
-    elif compiler is None:
-        missing = f"no C compiler ({os.environ.get('CC', 'gcc')}) is installed"
-    elif headers is None:
-        missing = "fmpy ships no FMI 2.0 headers (c-code/fmi2Functions.h)"
-    if missing:
-        log.warning("%s: the FMUs keep pythonfmu's library as it is, so a bad parameter or a diverged run "
-                    "returns fmi2Fatal instead of fmi2Error (see docs/fmus.md, 'Errors and the FMI status')", missing)
+    toolchain = c_toolchain(2, "the FMUs keep pythonfmu's library as it is, so a bad parameter or a diverged "
+                               "run returns fmi2Fatal instead of fmi2Error (see docs/fmus.md, 'Errors and the FMI "
+                               "status')")
+    if toolchain is None:
         return None
+    compiler, headers = toolchain
     shim = Path(out_dir) / "status_shim.so"
-    cmd = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",
-           f"-I{headers}", str(SHIM_SOURCE), "-o", str(shim), "-ldl", "-pthread"]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"compiling the FMI status shim failed ({' '.join(cmd)}):\n{done.stderr}")
+    compile_c([compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",
+               f"-I{headers}", str(SHIM_SOURCE), "-o", str(shim), "-ldl", "-pthread"], "the FMI status shim")
     return shim
-
-
-def install_status_shim(fmu: Path, shim: Path, model_identifier: str) -> None:
-    """Make ``shim`` the FMU's Linux library, with pythonfmu's beside it as PYTHONFMU_LIBRARY."""
-    library = f"binaries/linux64/{model_identifier}.so"
-    with zipfile.ZipFile(fmu) as z:
-        entries = [(i, z.read(i.filename)) for i in z.infolist()]
-    tmp = fmu.with_suffix(".fmu.part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        for info, data in entries:
-            if info.filename == library:
-                z.writestr(f"binaries/linux64/{PYTHONFMU_LIBRARY}", data)
-                data = shim.read_bytes()
-            z.writestr(info, data, zipfile.ZIP_DEFLATED)
-    tmp.replace(fmu)
 
 
 def _build_here(out_dir: Path, names: tuple[str, ...]) -> dict[str, Path]:
@@ -146,12 +201,7 @@ def _build_here(out_dir: Path, names: tuple[str, ...]) -> dict[str, Path]:
     built = {}
     with tempfile.TemporaryDirectory(prefix="drilltwin_fmu_") as tmp:
         stage = Path(tmp)
-        pkg = stage / bundle
-        pkg.mkdir()
-        for f in PHYSICS_DIR.glob("*.py"):
-            if f.name not in NOT_BUNDLED:
-                shutil.copy2(f, pkg / f.name)
-        (stage / "requirements.txt").write_text(requirements_txt())
+        pkg = stage_physics(stage, bundle)
         for name in names:
             script = stage / WRAPPERS[name].name
             script.write_text(WRAPPERS[name].read_text().replace("drilltwin_physics", bundle))
@@ -182,9 +232,7 @@ def _unit_definitions(used: set[str]) -> ET.Element:
 
 def complete_model_description(fmu: Path, comp: Component, dest: Path) -> None:
     """Rewrite ``fmu``'s modelDescription.xml into ``dest`` with units, structure, descriptions."""
-    with zipfile.ZipFile(fmu) as z:
-        root = ET.fromstring(z.read("modelDescription.xml"))
-        entries = {i.filename: z.read(i.filename) for i in z.infolist() if i.filename != "modelDescription.xml"}
+    root, entries = read_model_description(fmu)
     unit_of = {p.name: p.unit for p in comp.parameters}
     unit_of.update({p.name: p.unit for p in comp.ports})
     cs = root.find("CoSimulation")
@@ -213,14 +261,7 @@ def complete_model_description(fmu: Path, comp: Component, dest: Path) -> None:
             attrib["dependenciesKind"] = " ".join("dependent" for _ in port.depends_on)
         ET.SubElement(outs, "Unknown", attrib)
         ET.SubElement(init, "Unknown", {"index": str(index[port.name])})
-    ET.indent(root)
-    xml = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-    tmp = dest.with_suffix(".fmu.part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("modelDescription.xml", xml)
-        for name, data in entries.items():
-            z.writestr(name, data)
-    tmp.replace(dest)
+    write_fmu(dest, root, entries)
 
 
 if __name__ == "__main__":

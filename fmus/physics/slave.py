@@ -11,7 +11,6 @@ import _ctypes
 import ctypes
 import functools
 import json
-import math
 import os
 import sys
 import traceback
@@ -23,17 +22,13 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from .jit import HAVE_NUMBA
 from .params import validate
+from .slave_checks import SlaveChecks
 from .contract import Component
 
 VERSION = "0.1.0"
 
 
-class FmuError(RuntimeError):
-    """An error the FMU reports to its importer (after logging it). pythonfmu returns fmi2Fatal for
-    it; the status shim in front of pythonfmu's library (fmus/status_shim.c) makes that fmi2Error."""
-
-
-class PhysicsSlave(Fmi2Slave):
+class PhysicsSlave(SlaveChecks, Fmi2Slave):
     """Base FMU: parameters and ports from a :class:`~.contract.Component`, physics from ``make_model``.
 
     Subclasses set ``component`` and implement ``make_model(params)``, ``step(t, h)`` (or,
@@ -42,6 +37,7 @@ class PhysicsSlave(Fmi2Slave):
     """
 
     component: Component
+    error_status = Fmi2Status.error
     author = "drilltwin"
     version = VERSION
     license = "MIT"
@@ -249,47 +245,13 @@ class PhysicsSlave(Fmi2Slave):
             self._stale = False
         return float(self.outputs[k])
 
-    def _fail(self, message: str):
-        self.log(message, Fmi2Status.error)
-        raise FmuError(message)
-
-    def _set_parameter(self, name, value):
-        spec = next(p for p in self.component.parameters if p.name == name)
-        reason = spec.check(value)
-        if reason:
-            self._fail(f"{self.instance_name}: non-physical parameter: {reason}")
-        if self.model is not None and spec.structural:
-            self._fail(f"{self.instance_name}: {name} is structural and cannot change after initialisation")
-        self.params[name] = int(value) if spec.integer else float(value)
-
-    def _set_input(self, k, value):
-        v = float(value)
-        if not math.isfinite(v):
-            self._fail(f"{self.instance_name}: input {self.component.inputs[k].name} = {value!r} is not finite")
-        self.inputs[k] = v
-        self._stale = True
-
     # -- FMI calls ---------------------------------------------------------------------------
     def exit_initialization_mode(self):
-        try:
-            params = validate(self.component.parameters, self.params)
-            self.model = self.make_model(params)
-        except ValueError as exc:
-            self._fail(f"{self.instance_name}: non-physical parameter: {exc}")
-        self.outputs[:] = self.output_array()
+        self._initialise()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
-            if self.model is None:
-                self._fail(f"{self.instance_name}: doStep before initialisation")
-            try:
-                finite = self.step_outputs(current_time, step_size)
-            except FloatingPointError as exc:
-                self._fail(f"{self.instance_name}: diverged: {exc} (step from t = {current_time:.6g} s)")
-            if not finite:
-                bad = self.component.outputs[int(np.flatnonzero(~np.isfinite(self.output_array()))[0])].name
-                self._fail(f"{self.instance_name}: diverged at t = {current_time + step_size:.6g} s: "
-                           f"output {bad} is not finite")
+            self._checked_step(current_time, step_size)
             self._stale_flag[0] = 0.0
             self.time = current_time + step_size
             return True

@@ -14,25 +14,21 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import math
 
 import numpy as np
 from pythonfmu3 import DefaultExperiment, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Float64, Int32, Unit
 
-from .params import validate
+from .slave_checks import SlaveChecks
 from .ports import Component
 from .units import BASE, UNITS
 
 
-class FmuError(RuntimeError):
-    """An error the FMU reports to its importer (after logging it at fmi3Error)."""
-
-
-class PhysicsSlave3(Fmi3Slave):
+class PhysicsSlave3(SlaveChecks, Fmi3Slave):
     """Base FMI 3.0 FMU: parameters and ports from a :class:`~.ports.Component`, physics from the
     subclass (the adapter of :class:`.slave.PhysicsSlave`)."""
 
     component: Component
+    error_status = Fmi3Status.error
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -95,46 +91,13 @@ class PhysicsSlave3(Fmi3Slave):
             self._stale = False
         return float(self.outputs[k])
 
-    def _fail(self, message: str):
-        self.log(message, Fmi3Status.error)
-        raise FmuError(message)
-
-    def _set_parameter(self, name, value):
-        spec = next(p for p in self.component.parameters if p.name == name)
-        reason = spec.check(value)
-        if reason:
-            self._fail(f"{self.instance_name}: non-physical parameter: {reason}")
-        if self.model is not None and spec.structural:
-            self._fail(f"{self.instance_name}: {name} is structural and cannot change after initialisation")
-        self.params[name] = int(value) if spec.integer else float(value)
-
-    def _set_input(self, k, value):
-        v = float(value)
-        if not math.isfinite(v):
-            self._fail(f"{self.instance_name}: input {self.component.inputs[k].name} = {value!r} is not finite")
-        self.inputs[k] = v
-        self._stale = True
-
     # -- FMI calls -----------------------------------------------------------------------------
     def exit_initialization_mode(self):
-        try:
-            self.model = self.make_model(validate(self.component.parameters, self.params))
-        except ValueError as exc:
-            self._fail(f"{self.instance_name}: non-physical parameter: {exc}")
-        self.outputs[:] = self.output_array()
+        self._initialise()
         self._stale = False
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self.model is None:
-            self._fail(f"{self.instance_name}: doStep before initialisation")
-        try:
-            finite = self.step_outputs(current_time, step_size)
-        except FloatingPointError as exc:
-            self._fail(f"{self.instance_name}: diverged: {exc} (step from t = {current_time:.6g} s)")
-        if not finite:
-            bad = self.component.outputs[int(np.flatnonzero(~np.isfinite(self.output_array()))[0])].name
-            self._fail(f"{self.instance_name}: diverged at t = {current_time + step_size:.6g} s: "
-                       f"output {bad} is not finite")
+        self._checked_step(current_time, step_size)
         self._stale = False
         self.time = current_time + step_size
         return True

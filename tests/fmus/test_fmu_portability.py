@@ -75,10 +75,10 @@ def _in_process(fmu, start, read):
 
 #: The physics modules each FMU imports (its bundle's package, the FMU script imports it).
 OWN_PHYSICS = {
-    "Motor": {"requirements", "motor", "coupling", "contract", "params", "jit", "slave"},
-    "FlexibleCoupling": {"requirements", "coupling", "contract", "params", "jit", "slave"},
+    "Motor": {"requirements", "motor", "coupling", "contract", "params", "jit", "slave", "slave_checks"},
+    "FlexibleCoupling": {"requirements", "coupling", "contract", "params", "jit", "slave", "slave_checks"},
     "Drillstring": {"requirements", "drillstring", "drillstring_layout", "drillstring_kernels", "modal", "motor",
-                    "coupling", "friction", "contract", "params", "jit", "slave"},
+                    "coupling", "friction", "contract", "params", "jit", "slave", "slave_checks"},
 }
 
 LOADED_MODULES = """
