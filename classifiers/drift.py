@@ -25,12 +25,24 @@ the smallest shift worth reporting (in reference standard deviations).  An alarm
 feature's ``S`` exceeds ``h``; the onset is the end of that sum's last zero.  ``h`` sets the false-
 alarm rate, measured on stationary simulated data (``tests/benchmarks/bench_follow.py --false-alarms``).
 
-An alarm is only a drift once a window that lies mostly after the onset has kept the condition's
-label with sane sensors, and the alarming feature is still shifted by ``reported_sd`` over the last
-:data:`SUSTAINED_BLOCKS` blocks: a change of condition moves the statistics too, and its windows'
-label changes a few seconds after them, so an alarm followed by another label is the change of
-condition; an alarm during flagged windows is the sensor fault; a shift that has died out by then
-was a transient.  None of them is a drift.
+A **change of condition** is a confident, persistent claim, as condition monitoring makes it: one
+label other than the condition's in :attr:`DriftSettings.persistence` consecutive sane windows,
+each with a posterior margin over the condition (the label's posterior minus the condition's; a
+posterior of ``UNKNOWN``, which is no class, is 0) of at least :attr:`DriftSettings.margin`; the
+change is dated to the first of them.  A window labelled with another severity of the condition's
+mechanism by a smaller margin is a *marginal relabel*: the bank's severities are neighbours on the
+same statistics, so a rig whose parameters drift moves onto their boundary, where the bank cannot
+tell them apart, and that window still counts as the condition's.  A marginal label of another
+mechanism is neither the condition's nor a change's evidence.  Any other window that is not the
+condition's (a confident label, ``UNKNOWN``) holds the drift test until the label is settled.
+
+An alarm is only a drift once a window that lies mostly after the onset has kept the condition
+(its label, or a marginal relabel of it) with sane sensors, and the alarming feature is still
+shifted by ``reported_sd`` over the last :data:`SUSTAINED_BLOCKS` blocks: a change of condition
+moves the statistics too, and its windows' label changes confidently a few seconds after them, so
+an alarm followed by another label is the change of condition; an alarm during flagged windows is
+the sensor fault; a shift that has died out by then was a transient.  None of them is a drift.  A
+drift found during a marginal relabel says so, with the window's posteriors.
 """
 
 from __future__ import annotations
@@ -39,7 +51,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from classifiers.labels import UNKNOWN
+from classifiers.labels import UNKNOWN, mechanism_of
 
 #: Latest blocks over which an alarm's shift must still hold to be a drift.
 SUSTAINED_BLOCKS = 3
@@ -68,6 +80,18 @@ class DriftSettings:
     reported_sd : float
         A feature is named among the statistics that moved when its mean since the onset is this
         many reference standard deviations from the reference.
+    persistence : int
+        Consecutive sane windows that must give the new label, confidently, for a change of
+        condition.  Two: a single confident window of another label (a glitch, an impact) is no
+        change, and with 20 s windows a hop of 5 s apart a real change is still known within 30 s
+        (measured below).
+    margin : float
+        Posterior margin over the condition that each of those windows needs; a relabel to another
+        severity of the same mechanism below it is marginal.  Measured with a bank trained as
+        ``drilltwin demo`` trains it (``tests/twin/test_follow_drift.py``): windows of a rig whose
+        bit friction rose 30 % labelled SS-H over SS-M by at most 0.19 and WH-L over WH-M by at
+        most 0.03, while real changes, once past their transition, gave SS-H over SS-M 0.46-0.78
+        and NORMAL 0.42 after UNKNOWN; 0.3 lies between.
     """
 
     block_s: float = 4.0
@@ -76,12 +100,19 @@ class DriftSettings:
     threshold: float = 20.0
     min_sd: float = 0.05
     reported_sd: float = 4.0
+    persistence: int = 2
+    margin: float = 0.3
 
     def __post_init__(self):
         for name in ("block_s", "reference_s", "slack", "threshold", "min_sd", "reported_sd"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"drift setting {name} must be a positive number, got {value!r}")
+        if not (isinstance(self.persistence, int) and self.persistence >= 1):
+            raise ValueError(f"drift setting persistence must be a whole number of windows >= 1, "
+                             f"got {self.persistence!r}")
+        if not 0 <= self.margin < 1:
+            raise ValueError(f"drift setting margin must be in [0, 1), got {self.margin!r}")
         if self.reference_s < 3 * self.block_s:
             raise ValueError(f"the drift reference ({self.reference_s} s) must hold at least three "
                              f"{self.block_s} s blocks")
@@ -96,7 +127,9 @@ class Event:
     the stream time from which on it is known, however fast the rows were read.
     A drift lists the ``statistics`` that moved: feature, reference mean, mean since the onset (in
     the feature's own units, see :mod:`classifiers.features`) and the shift in reference standard
-    deviations.
+    deviations.  ``posterior`` is, for a change of condition, the new class's mean posterior over
+    the windows that settled it; for a drift found while the windows' label was a marginal relabel
+    (``relabel``: that label), the window's posteriors of it and of the condition.
     """
 
     kind: str
@@ -106,6 +139,8 @@ class Event:
     previous: str | None = None
     reason: str = ""
     statistics: list[dict] = field(default_factory=list)
+    relabel: str | None = None
+    posterior: float | dict | None = None
 
     def to_dict(self) -> dict:
         return {k: float(v) if isinstance(v, (float, np.floating)) else v for k, v in asdict(self).items()
@@ -142,6 +177,8 @@ class DriftMonitor:
         self.fault = False
         self._pending_frames: list[tuple[float, np.ndarray]] = []   # frames not yet in a block
         self._blocks: list[tuple[float, float, np.ndarray]] = []    # blocks awaiting their window
+        self._candidate: list = []   # consecutive confident windows of one label other than the condition's
+        self._held: list[tuple[float, float, np.ndarray]] = []      # their blocks, tested if it comes to nothing
         self._reset()
 
     def _reset(self) -> None:
@@ -178,32 +215,69 @@ class DriftMonitor:
                 self._alarm = None
                 self._up[:] = self._down[:] = 0.0
             self.fault = True
+            self._candidate, self._held = [], []
         else:
             self.fault = False
-        label = window.label
-        if not self.fault and label != self.condition:
-            events.append(Event("condition", window.start_s, window.known_s, label, self.condition,
-                                reason=window.reason if label == UNKNOWN else ""))
-            self.condition = label
-            self._reset()
-            # blocks before this window's end were the old condition's or the transition's
-            self._blocks = [b for b in self._blocks if b[0] >= window.end_s]
-            return events
-        # Test the blocks this window covers (it is the first to end after them).
+        # The blocks this window covers (it is the first to end after them).
         ready = [b for b in self._blocks if b[1] <= window.end_s + 1e-9]
         self._blocks = [b for b in self._blocks if b[1] > window.end_s + 1e-9]
-        if self.fault or label == UNKNOWN:
+        if self.fault:
+            return events
+        label = window.label
+        if self.condition is None:  # the first condition: what the follow starts in, not a change
+            return events + self._change([window], window.reason if label == UNKNOWN else "")
+        if not self._keeps(window):
+            if label != UNKNOWN and self._margin(window) < self.settings.margin:
+                # a marginal label of another mechanism: neither the condition nor a change's evidence
+                self._candidate, self._held = [], []
+                return events
+            if self._candidate and self._candidate[-1].label != label:
+                self._candidate, self._held = [], []
+            self._candidate.append(window)
+            if label != UNKNOWN:
+                self._held += ready
+            if len(self._candidate) >= self.settings.persistence:
+                return events + self._change(self._candidate, window.reason if label == UNKNOWN else "")
+            return events
+        # The window keeps the condition: a candidate label came to nothing, its blocks are tested.
+        ready, self._held, self._candidate = self._held + ready, [], []
+        if self.condition == UNKNOWN:
             return events
         for start, end, mean in ready:
             self._test(start, end, mean)
         if self._alarm is not None and window.start_s >= self._alarm[0] - 0.25 * self.window_s:
             if self._sustained():
-                events.append(self._drift(window.known_s))
+                events.append(self._drift(window))
                 self._reset()
             else:  # a transient (an impact, a stall) the rig came back from: no drift
                 self._alarm = None
                 self._up[:] = self._down[:] = 0.0
         return events
+
+    def _margin(self, window) -> float:
+        """The window label's posterior minus the condition's."""
+        return window.posterior_of(window.label) - window.posterior_of(self.condition)
+
+    def _keeps(self, window) -> bool:
+        """The window is the condition's: its label, or a marginal relabel to another severity of it."""
+        label, condition = window.label, self.condition
+        if label == condition:
+            return True
+        return (UNKNOWN not in (label, condition) and mechanism_of(label) == mechanism_of(condition)
+                and self._margin(window) < self.settings.margin)
+
+    def _change(self, windows: list, reason: str) -> list[Event]:
+        """The change of condition that ``windows`` (the first dates it, the last settles it) make."""
+        first, last = windows[0], windows[-1]
+        posterior = float(np.mean([w.posterior_of(last.label) for w in windows])) if last.label != UNKNOWN else None
+        event = Event("condition", first.start_s, last.known_s, last.label, self.condition, reason=reason,
+                      posterior=posterior)
+        self.condition = last.label
+        self._reset()
+        self._candidate, self._held = [], []
+        # blocks before this window's end were the old condition's or the transition's
+        self._blocks = [b for b in self._blocks if b[0] >= last.end_s]
+        return [event]
 
     def _sustained(self) -> bool:
         """The alarming feature is still shifted, the same way, over the last :data:`SUSTAINED_BLOCKS`."""
@@ -234,7 +308,7 @@ class DriftMonitor:
                 onset = self._up_start[j] if sign > 0 else self._down_start[j]
                 self._alarm = (float(onset), j, sign)
 
-    def _drift(self, detected_s: float) -> Event:
+    def _drift(self, window) -> Event:
         onset = self._alarm[0]
         after = np.array([m for t, m in self._since if t >= onset - 1e-9])
         shift = (np.nanmean(after, axis=0) - self._mu) / self._sd
@@ -244,4 +318,8 @@ class DriftMonitor:
                   "now": float((self._mu[j] + shift[j] * self._sd[j]) * self.scaler_scale[j] + self.scaler_mean[j]),
                   "shift_sd": float(shift[j])}
                  for j in order if abs(shift[j]) >= self.settings.reported_sd]
-        return Event("drift", onset, detected_s, self.condition, statistics=moved)
+        relabel = {}
+        if window.label != self.condition:
+            relabel = dict(relabel=window.label, posterior={window.label: window.posterior_of(window.label),
+                                                          self.condition: window.posterior_of(self.condition)})
+        return Event("drift", onset, window.known_s, self.condition, statistics=moved, **relabel)

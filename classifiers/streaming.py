@@ -67,6 +67,11 @@ class StreamWindow:
     channels: tuple[str, ...]
     sane: bool                  # no sensor-sanity fault and inside the DAQ envelope
     known_s: float              # time of the last sample the window's frames needed (s)
+    classes: tuple[str, ...]    # the bank's classes, the order of ``avg_ll`` and ``posterior``
+
+    def posterior_of(self, label: str) -> float:
+        """Posterior of class ``label`` in this window (0 for ``UNKNOWN``, which is no class)."""
+        return float(self.posterior[self.classes.index(label)]) if label in self.classes else 0.0
 
 
 class StreamingClassifier:
@@ -317,7 +322,8 @@ class StreamingClassifier:
         return StreamWindow(start_s, start_s + W * n / self._fs,
                             UNKNOWN if rejected or unlikely else self.classes[b], self.classes[b], ll,
                             np.exp(log_post), "; ".join(filter(None, notes)), channels,
-                            not (bool(reason) or bool(outside)), self._known[start + W - 1 - self._frames_offset])
+                            not (bool(reason) or bool(outside)), self._known[start + W - 1 - self._frames_offset],
+                            self.classes)
 
     def _trim(self) -> None:
         """Forget samples and frames no open or future window, frame or noise estimate needs."""

@@ -5,14 +5,17 @@ still being written waits for the next poll), pushes them into the streaming cla
 (:mod:`classifiers.streaming`) and the drift monitor (:mod:`classifiers.drift`), so a poll costs what
 its new rows cost, whatever the file's length.  What the monitor finds is announced with its time:
 
-* a change of condition re-runs the prognosis in the new condition;
+* a change of condition (a confident, persistent new label: :mod:`classifiers.drift` states the
+  rule) re-runs the prognosis in the new condition;
 * a parameter drift calls ``on_drift(time_s, recent_rows, condition, before=rows_before)``, which
   returns the parameters that moved (``{"component.parameter": value}``, for example from a recalibration on the recent
   rows); without it the drift names the statistics that moved and by how much;
 * a sensor fault is reported as such: no prognosis or drift is made of flagged windows.
 
 ``follow.json`` is rewritten (atomically) at every poll that read rows: how far the twin has read
-(``rows``, ``t_end``), the current condition, and every change, drift and sensor fault so far.
+(``rows``, ``t_end``), the current condition, the latest window's label and posterior (which may
+differ from the condition while it is not a confident claim), and every change, drift and sensor
+fault so far.
 """
 
 from __future__ import annotations
@@ -94,6 +97,7 @@ class Follower:
         self.monitor = DriftMonitor(FEATURE_NAMES, bank.scaler_mean_, bank.scaler_scale_, bank.frame_s,
                                     self.stream.window_frames * bank.frame_s, drift_settings)
         self.windows_seen = 0
+        self.last_window = None
         self._recent: deque[pd.DataFrame] = deque()
 
     def poll(self, final: bool = False) -> tuple[bool, list]:
@@ -118,6 +122,7 @@ class Follower:
         events = []
         for window in windows:
             self.windows_seen += 1
+            self.last_window = window
             events += self.monitor.add_window(window)
         return read, events
 
@@ -142,8 +147,8 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
 
     path = Path(input_path)
     follower = Follower(path, HMMBank.load(Path(model_dir)), settings, drift_settings)
-    state = {"input": str(path), "rows": 0, "t_end": None, "condition": None, "changes": [], "drifts": [],
-             "sensor_faults": []}
+    state = {"input": str(path), "rows": 0, "t_end": None, "condition": None, "window": None, "changes": [],
+             "drifts": [], "sensor_faults": []}
     idle_since = clock.monotonic()
     while True:
         stopping = max_idle_s is not None and clock.monotonic() - idle_since > max_idle_s
@@ -151,8 +156,11 @@ def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings
         for event in events:
             _announce(event, state, echo, on_drift, prognose or (lambda c: nominal_life(c, settings)), follower)
         if read or events:
+            last = follower.last_window
             state.update(rows=follower.stream.rows_, t_end=follower.stream.t_end_,
-                         condition=follower.monitor.condition)
+                         condition=follower.monitor.condition,
+                         window=None if last is None else {"start_s": last.start_s, "label": last.label,
+                                                           "posterior": last.posterior_of(last.label)})
             write_json(state, Path(out_dir) / "follow.json")
         if read:
             idle_since = clock.monotonic()
@@ -176,8 +184,10 @@ def _announce(event, state: dict, echo, on_drift, prognose, follower: Follower) 
     entry = event.to_dict()
     when = f"t = {event.time_s:8.2f} s (known at {event.detected_s:.2f} s)"
     if event.kind == "condition":
-        echo(f"{when}: condition {event.previous or '-'} -> {event.condition}")
-        entry = {"time_s": event.time_s, "detected_s": event.detected_s, "from": event.previous, "to": event.condition}
+        held = f" (posterior {event.posterior:.2f})" if event.posterior is not None else ""
+        echo(f"{when}: condition {event.previous or '-'} -> {event.condition}{held}")
+        entry = {"time_s": event.time_s, "detected_s": event.detected_s, "from": event.previous, "to": event.condition,
+                 "posterior": event.posterior}
         if event.condition != UNKNOWN:
             entry["life_hours"] = prognose(event.condition)
             echo(f"               prognosis in {event.condition}: remaining life {entry['life_hours']:.4g} h")
@@ -191,6 +201,10 @@ def _announce(event, state: dict, echo, on_drift, prognose, follower: Follower) 
         moved = ", ".join(f"{s['statistic']} {s['reference']:.4g} -> {s['now']:.4g} ({s['shift_sd']:+.1f} sd)"
                           for s in event.statistics[:4]) or "no single statistic by itself"
         echo(f"{when}: parameter drift in {event.condition}: {moved}")
+        if event.relabel is not None:
+            echo(f"               the windows' label {event.relabel} (posterior {event.posterior[event.relabel]:.2f} "
+                 f"against {event.posterior[event.condition]:.2f} for {event.condition}) is a marginal relabel: "
+                 f"reported as this drift, not as a change of condition")
         if on_drift is not None:
             kept = follower.recent_rows(-float("inf"))
             before = kept[kept[TIME.name] < event.time_s].reset_index(drop=True)
