@@ -25,16 +25,20 @@ the smallest shift worth reporting (in reference standard deviations).  An alarm
 feature's ``S`` exceeds ``h``; the onset is the end of that sum's last zero.  ``h`` sets the false-
 alarm rate, measured on stationary simulated data (``tests/benchmarks/bench_follow.py --false-alarms``).
 
-A **change of condition** is a confident, persistent claim, as condition monitoring makes it: one
-label other than the condition's in :attr:`DriftSettings.persistence` consecutive sane windows,
-each with a posterior margin over the condition (the label's posterior minus the condition's; a
-posterior of ``UNKNOWN``, which is no class, is 0) of at least :attr:`DriftSettings.margin`; the
-change is dated to the first of them.  A window labelled with another severity of the condition's
-mechanism by a smaller margin is a *marginal relabel*: the bank's severities are neighbours on the
-same statistics, so a rig whose parameters drift moves onto their boundary, where the bank cannot
-tell them apart, and that window still counts as the condition's.  A marginal label of another
-mechanism is neither the condition's nor a change's evidence.  Any other window that is not the
-condition's (a confident label, ``UNKNOWN``) holds the drift test until the label is settled.
+A **change of condition** is a persistent claim, as condition monitoring makes it: one label other
+than the condition's in :attr:`DriftSettings.persistence` consecutive sane windows, dated to the
+first of them.  A relabel to another severity of the condition's mechanism must also be confident
+once the condition has held for ``reference_s`` (the drift test is armed): its windows need a
+posterior margin over the condition (the label's posterior minus the condition's) of at least
+:attr:`DriftSettings.margin`.  A smaller one is a *marginal relabel*: the bank's severities are
+neighbours on the same statistics, so a rig whose parameters drift moves onto their boundary, where
+the bank cannot tell them apart, and the window still counts as the condition's, for the drift
+test too.  A change of mechanism (or to or from ``UNKNOWN``) needs no margin: the drifts measured
+never crossed one, while a bank trained as small as ``drilltwin demo`` trains it tells NORMAL from
+whirl by posterior margins of 0.03-0.07 only.  Neither does a severity settling within
+``reference_s`` after a change, when there is no drift test to explain it.  A window of another
+label that is not (yet) a change holds its blocks back from the drift test until the label is
+settled.
 
 An alarm is only a drift once a window that lies mostly after the onset has kept the condition
 (its label, or a marginal relabel of it) with sane sensors, and the alarming feature is still
@@ -81,17 +85,17 @@ class DriftSettings:
         A feature is named among the statistics that moved when its mean since the onset is this
         many reference standard deviations from the reference.
     persistence : int
-        Consecutive sane windows that must give the new label, confidently, for a change of
-        condition.  Two: a single confident window of another label (a glitch, an impact) is no
-        change, and with 20 s windows a hop of 5 s apart a real change is still known within 30 s
-        (measured below).
+        Consecutive sane windows that must give the new label for a change of condition.  Two: a
+        single window of another label (a glitch, an impact, a seam) is no change, and with 20 s
+        windows a hop of 5 s apart a real change is still known within 30 s of it (measured in
+        ``tests/twin/test_follow_drift.py``: 19-29 s).
     margin : float
-        Posterior margin over the condition that each of those windows needs; a relabel to another
-        severity of the same mechanism below it is marginal.  Measured with a bank trained as
-        ``drilltwin demo`` trains it (``tests/twin/test_follow_drift.py``): windows of a rig whose
-        bit friction rose 30 % labelled SS-H over SS-M by at most 0.19 and WH-L over WH-M by at
-        most 0.03, while real changes, once past their transition, gave SS-H over SS-M 0.46-0.78
-        and NORMAL 0.42 after UNKNOWN; 0.3 lies between.
+        Posterior margin over the condition that each of those windows needs when the label is
+        another severity of the condition's mechanism (drift test armed).  Measured with a bank
+        trained as ``drilltwin demo`` trains it (``tests/twin/test_follow_drift.py``): windows of a
+        rig whose bit friction rose 30 % labelled SS-H over SS-M by at most 0.19 and WH-L over WH-M
+        by at most 0.03, while a real SS-M -> SS-H change, once past its transition, gave 0.46-0.78;
+        0.3 lies between.
     """
 
     block_s: float = 4.0
@@ -174,6 +178,7 @@ class DriftMonitor:
         self.block_frames = max(1, int(round(settings.block_s / frame_s)))
         self.reference_blocks = int(round(settings.reference_s / settings.block_s))
         self.condition: str | None = None
+        self._condition_since = float("nan")  # when the condition began, s
         self.fault = False
         self._pending_frames: list[tuple[float, np.ndarray]] = []   # frames not yet in a block
         self._blocks: list[tuple[float, float, np.ndarray]] = []    # blocks awaiting their window
@@ -227,10 +232,6 @@ class DriftMonitor:
         if self.condition is None:  # the first condition: what the follow starts in, not a change
             return events + self._change([window], window.reason if label == UNKNOWN else "")
         if not self._keeps(window):
-            if label != UNKNOWN and self._margin(window) < self.settings.margin:
-                # a marginal label of another mechanism: neither the condition nor a change's evidence
-                self._candidate, self._held = [], []
-                return events
             if self._candidate and self._candidate[-1].label != label:
                 self._candidate, self._held = [], []
             self._candidate.append(window)
@@ -259,12 +260,14 @@ class DriftMonitor:
         return window.posterior_of(window.label) - window.posterior_of(self.condition)
 
     def _keeps(self, window) -> bool:
-        """The window is the condition's: its label, or a marginal relabel to another severity of it."""
+        """The window is the condition's: its label, or a marginal relabel to another severity of it
+        once the condition has held for the drift test's reference."""
         label, condition = window.label, self.condition
         if label == condition:
             return True
         return (UNKNOWN not in (label, condition) and mechanism_of(label) == mechanism_of(condition)
-                and self._margin(window) < self.settings.margin)
+                and self._margin(window) < self.settings.margin
+                and window.start_s - self._condition_since >= self.settings.reference_s)
 
     def _change(self, windows: list, reason: str) -> list[Event]:
         """The change of condition that ``windows`` (the first dates it, the last settles it) make."""
@@ -272,7 +275,7 @@ class DriftMonitor:
         posterior = float(np.mean([w.posterior_of(last.label) for w in windows])) if last.label != UNKNOWN else None
         event = Event("condition", first.start_s, last.known_s, last.label, self.condition, reason=reason,
                       posterior=posterior)
-        self.condition = last.label
+        self.condition, self._condition_since = last.label, first.start_s
         self._reset()
         self._candidate, self._held = [], []
         # blocks before this window's end were the old condition's or the transition's

@@ -62,10 +62,21 @@ def test_a_confident_label_for_fewer_windows_than_the_persistence_is_no_change()
     assert [e.condition for e in events] == ["SS-M"]
 
 
-@pytest.mark.parametrize("marginal", [SS_H_MARGINAL, BB_M_MARGINAL], ids=["same mechanism", "other mechanism"])
-def test_a_marginal_label_however_long_it_holds_is_no_change(marginal):
-    events = _run([SS_M] * 10 + [marginal] * 12)
+def test_a_marginal_relabel_to_another_severity_however_long_it_holds_is_no_change():
+    armed = int(DriftSettings().reference_s / HOP_S)  # windows from the condition's start to the armed drift test
+    events = _run([SS_M] * armed + [SS_H_MARGINAL] * 12)
     assert [e.condition for e in events] == ["SS-M"]
+
+
+def test_a_marginal_severity_before_the_drift_test_is_armed_is_the_severity_settling():
+    persistence = DriftSettings().persistence
+    events = _run([SS_M] * 4 + [SS_H_MARGINAL] * persistence)
+    assert [e.condition for e in events] == ["SS-M", "SS-H"] and events[1].time_s == 4 * HOP_S
+
+
+def test_another_mechanism_held_for_the_persistence_is_a_change_however_small_its_margin():
+    events = _run([SS_M] * 20 + [BB_M_MARGINAL] * DriftSettings().persistence)
+    assert [e.condition for e in events] == ["SS-M", "BB-M"] and events[1].time_s == 20 * HOP_S
 
 
 def test_a_drift_during_a_marginal_relabel_is_reported_as_the_drift_with_the_posteriors():

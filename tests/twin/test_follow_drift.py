@@ -1,20 +1,31 @@
 """Issue 16 acceptance, drift test: a follow run whose rig's bit friction rises 30 % mid-file reports
-the drift within 30 s and no change of condition; the same file without the change reports nothing.
+the drift within 30 s and no change of condition; the same file without the change reports nothing;
+and a real change of condition at the same time is still reported as one, within 30 s.
 
 The files come from the real simulator through the DAQ model (``friction_step.py``: two runs of one
-scenario sample spliced at the change, the control spliced to itself); the bank is trained as a
-small ``drilltwin demo`` trains it, on a domain-randomised set (parameters spread by 15 %).
+scenario sample spliced at the change, the control spliced to itself; two scenarios' runs spliced
+for a change of condition); the bank is trained as a small ``drilltwin demo`` trains it, on a
+domain-randomised set (parameters spread by 15 %).
 
-Measured (bank below, seeds 9101): the drift is seen in every class tried; in BB-M and SS-L its
-onset is found at 88 s for the change at 90 s and it is known from the data up to 109 s (19 s after
-the change), the label staying; the controls raise no alarm (largest CUSUM 0.4-1.1 against the
-decision interval 20; 15.4 in WH-M, whose lateral spread wanders).  In SS-M and WH-M the bank's
-label moves to SS-H and WH-L (posterior about 0.54 over the neighbour) although the downhole truth
-of the changed rig stays SS-M and WH-M, so the follow reports a change of condition there, not a
-drift: a 30 % friction rise is twice the spread the bank was trained over and crosses its severity
-boundary.  (With the label held, the SS-M file's drift is found with its onset at 88 s too.)  The
-WH-M bank also flickers to WH-L for a window or two on the control, without any change.
-Runtime: 763 s on a loaded machine, 536 s of it the training set and the bank.
+Measured (bank below, seeds 9101; the rule for a change of condition is
+:class:`classifiers.drift.DriftSettings`' ``persistence`` and ``margin``):
+
+* BB-M and SS-L: the drift's onset is found at 88 s for the change at 90 s and it is known from
+  the data up to 109 s, the label staying.
+* SS-M: the windows' label moves to SS-H by a margin of 0.10-0.19 over SS-M (posterior about 0.5
+  against 0.4) although the downhole truth stays SS-M: a marginal relabel, so the drift is reported
+  (onset 88 s, known at 109 s) with those posteriors, and no change of condition.
+* WH-M: strict xfail.  The label moves to WH-L by a margin of at most 0.03 (no change of condition
+  is reported), but the nominal run itself is not stationary: its lateral spread falls by 4
+  reference standard deviations from 80 s on (the posterior of WH-M from 0.67 to 0.36), so the
+  control raises a drift (onset 80 s, known at 124 s), while on the changed rig, whose friction
+  rise damps that fall, the CUSUM reaches only 10.6 of its decision interval 20 by 130 s.
+* The SS-M control: no alarm and only the starting condition.
+* Real changes at 90 s: SS-M -> SS-H is known at 109 s (margin 0.46-0.78 once past the
+  transition); BB-M -> NORMAL goes through UNKNOWN windows at the seam (known at 104 s), NORMAL
+  (posterior 0.42) is known at 119 s; NORMAL -> WH-M is known as WH-L at 114 s and settles to WH-M
+  at 124 s (34 s: the bank tells NORMAL, WH-L and WH-M apart by posteriors of 0.29-0.37 only).
+Runtime: MEASURE_RT.
 """
 
 import sys
@@ -26,8 +37,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from friction_step import friction_step  # noqa: E402
+from friction_step import condition_step, friction_step  # noqa: E402
 
+from classifiers.drift import DriftSettings  # noqa: E402
 from orchestrator.cli import main  # noqa: E402
 from orchestrator.twin.follow import follow  # noqa: E402
 from orchestrator.twin.twin import TwinSettings  # noqa: E402
@@ -38,8 +50,8 @@ pytestmark = pytest.mark.slow
 SEED = 9101
 CHANGE_S, AFTER_S = 90.0, 40.0
 
-LABEL_MOVES = pytest.mark.xfail(strict=True, reason="the bank's label of this class moves to the next severity "
-                                                    "(downhole truth unchanged): a change of condition is reported")
+NOT_STATIONARY = pytest.mark.xfail(strict=True, reason="the WH-M run's own lateral spread falls by 4 sd from 80 s: "
+                                                       "the control raises a drift, the changed rig none in 40 s")
 
 
 @pytest.fixture(scope="module")
@@ -73,8 +85,7 @@ def _follow_live(table, model, tmp_path):
     return state
 
 
-@pytest.mark.parametrize("scenario", ["BB-M", "SS-L", pytest.param("SS-M", marks=LABEL_MOVES),
-                                      pytest.param("WH-M", marks=LABEL_MOVES)])
+@pytest.mark.parametrize("scenario", ["BB-M", "SS-L", "SS-M", pytest.param("WH-M", marks=NOT_STATIONARY)])
 def test_a_30_percent_rise_of_bit_friction_is_a_drift_not_a_change_of_condition(scenario, model, tmp_path):
     control, info = friction_step(scenario, SEED, CHANGE_S, AFTER_S, 1.0)
     state = _follow_live(control, model, tmp_path / "control")
@@ -90,3 +101,18 @@ def test_a_30_percent_rise_of_bit_friction_is_a_drift_not_a_change_of_condition(
     assert CHANGE_S - 5.0 <= drift["time_s"] <= CHANGE_S + 10.0
     assert drift["detected_s"] - CHANGE_S <= 30.0
     assert drift["statistics"]
+    if "relabel" in drift:  # the windows' label moved, by less than a change of condition needs
+        assert drift["posterior"][drift["relabel"]] - drift["posterior"][scenario] < DriftSettings().margin
+
+
+@pytest.mark.parametrize("before, after", [("SS-M", "SS-H"), ("BB-M", "NORMAL"), ("NORMAL", "WH-M")])
+def test_a_real_change_of_condition_is_still_reported_within_30_s(before, after, model, tmp_path):
+    table, info = condition_step(before, after, SEED, CHANGE_S, AFTER_S)
+    assert (info["label_before"], info["label_after"]) == (before, after)  # the downhole truth
+    state = _follow_live(table, model, tmp_path)
+    print(f"{before} -> {after} (spliced at {info['spliced_at_s']:.2f} s): {state['changes']} {state['drifts']}")
+    changes = state["changes"]
+    assert changes[0]["to"] == before and changes[-1]["to"] == after and state["drifts"] == []
+    # the change is known within 30 s of the splice (first the move away, through UNKNOWN windows at
+    # the seam if the bank finds them out of distribution), the new condition's severity within 35 s
+    assert changes[1]["detected_s"] - CHANGE_S <= 30.0 and changes[-1]["detected_s"] - CHANGE_S <= 35.0
