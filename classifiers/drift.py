@@ -88,7 +88,8 @@ class DriftSettings:
         Consecutive sane windows that must give the new label for a change of condition.  Two: a
         single window of another label (a glitch, an impact, a seam) is no change, and with 20 s
         windows a hop of 5 s apart a real change is still known within 30 s of it (measured in
-        ``tests/twin/test_follow_drift.py``: 19-29 s).
+        ``tests/twin/test_follow_drift.py``: the first change away from the old condition 14-24 s
+        after it, the new condition's severity 19-34 s).
     margin : float
         Posterior margin over the condition that each of those windows needs when the label is
         another severity of the condition's mechanism (drift test armed).  Measured with a bank
@@ -182,7 +183,7 @@ class DriftMonitor:
         self.fault = False
         self._pending_frames: list[tuple[float, np.ndarray]] = []   # frames not yet in a block
         self._blocks: list[tuple[float, float, np.ndarray]] = []    # blocks awaiting their window
-        self._candidate: list = []   # consecutive confident windows of one label other than the condition's
+        self._candidate: list = []   # consecutive windows of one label other than the condition's, no change yet
         self._held: list[tuple[float, float, np.ndarray]] = []      # their blocks, tested if it comes to nothing
         self._reset()
 

@@ -5,8 +5,8 @@ still being written waits for the next poll), pushes them into the streaming cla
 (:mod:`classifiers.streaming`) and the drift monitor (:mod:`classifiers.drift`), so a poll costs what
 its new rows cost, whatever the file's length.  What the monitor finds is announced with its time:
 
-* a change of condition (a confident, persistent new label: :mod:`classifiers.drift` states the
-  rule) re-runs the prognosis in the new condition;
+* a change of condition (a persistent new label, confident if it is another severity of the same
+  mechanism: :mod:`classifiers.drift` states the rule) re-runs the prognosis in the new condition;
 * a parameter drift calls ``on_drift(time_s, recent_rows, condition, before=rows_before)``, which
   returns the parameters that moved (``{"component.parameter": value}``, for example from a recalibration on the recent
   rows); without it the drift names the statistics that moved and by how much;

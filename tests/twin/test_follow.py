@@ -94,6 +94,8 @@ def test_follow_reports_the_drift_and_keeps_follow_json_up_to_date(model, tmp_pa
     read = [s["rows"] for s in snapshots]
     assert len(set(read)) >= 3 and read == sorted(read) and read[-1] < len(table)
     assert [c["to"] for c in state["changes"]] == ["SS-M"] and state["changes"][0]["life_hours"] == 123.0
+    assert state["window"]["label"] == "SS-M" and state["window"]["start_s"] == pytest.approx(155.0)
+    assert state["window"]["posterior"] == pytest.approx(state["changes"][0]["posterior"], abs=0.2)
     assert len(state["drifts"]) == 1, lines
     drift = state["drifts"][0]
     assert 95.0 <= drift["time_s"] <= 110.0 and drift["detected_s"] - 100.0 <= 30.0
@@ -104,6 +106,20 @@ def test_follow_reports_the_drift_and_keeps_follow_json_up_to_date(model, tmp_pa
     # the rows before the onset, for a calibration of the rig as it was: up to the onset, none after
     assert before["time"].iloc[-1] < when <= before["time"].iloc[-1] + 0.01 and len(before) > 10000
     assert any("parameter drift in SS-M: motor_current.mean" in line for line in lines), lines
+
+
+def test_a_drift_during_a_marginal_relabel_is_said_to_be_one():
+    from classifiers.drift import Event
+    from orchestrator.twin.follow import _announce
+
+    state, lines = {"changes": [], "drifts": [], "sensor_faults": []}, []
+    moved = [{"statistic": "rotary_speed.log_kurt", "reference": 1.2, "now": 1.9, "shift_sd": 6.1}]
+    event = Event("drift", 88.0, 109.0, "SS-M", statistics=moved, relabel="SS-H", posterior={"SS-H": 0.5, "SS-M": 0.4})
+    _announce(event, state, lines.append, None, lambda condition: 1.0, None)
+    assert state["changes"] == [] and state["drifts"][0]["relabel"] == "SS-H"
+    assert state["drifts"][0]["posterior"] == {"SS-H": 0.5, "SS-M": 0.4}
+    assert "parameter drift in SS-M: rotary_speed.log_kurt 1.2 -> 1.9 (+6.1 sd)" in lines[0]
+    assert "label SS-H (posterior 0.50 against 0.40 for SS-M) is a marginal relabel" in lines[1], lines
 
 
 def test_the_command_line_prints_changes_and_drifts_with_their_time(model, tmp_path, capsys, monkeypatch):
