@@ -77,7 +77,9 @@ class DriftSettings:
         CUSUM decision interval ``h``, reference standard deviations.  On 0.43 h of stationary
         simulated recordings of seven classes (and four spliced controls) no alarm was raised;
         the largest sum reached was 17.6, in WH-M, whose lateral spread wanders over minutes,
-        against at most 1.8 in the others.
+        against at most 1.8 in the others.  That was measured while any new window label reset
+        the test; now that a marginal relabel does not, the WH-M control of
+        ``tests/twin/test_follow_drift.py`` (whose label wandered to WH-L) reaches 25 and alarms.
     min_sd : float
         Smallest reference standard deviation of a block mean, in the bank's scaled feature units
         (a feature pinned at its noise floor has almost none, and any rounding would be a "shift").
