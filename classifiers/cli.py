@@ -243,8 +243,9 @@ def evaluate_command(args: argparse.Namespace) -> int:
     for name in ("hmm", "baseline"):
         if name in report:
             r = report[name]
-            spread = r["expected_calibration_error_bootstrap"]
-            print(f"{name:>8}: accuracy {r['accuracy']:.3f}, mechanism {r['mechanism_accuracy']:.3f}, "
+            spread, hit = r["expected_calibration_error_bootstrap"], r["accuracy_bootstrap"]
+            print(f"{name:>8}: accuracy {r['accuracy']:.3f} (run bootstrap 5-95 % {hit['p5']:.3f}-{hit['p95']:.3f}), "
+                  f"mechanism {r['mechanism_accuracy']:.3f}, "
                   f"ECE {r['expected_calibration_error']:.3f} (run bootstrap 5-95 % {spread['p5']:.3f}-{spread['p95']:.3f}) "
                   f"over {r['windows']} windows")
             print("          recall " + ", ".join(f"{c} {v:.2f}" for c, v in r["per_class_recall"].items()))

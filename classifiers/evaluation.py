@@ -42,21 +42,25 @@ from classifiers.measurements import CHANNELS, check_measurements, drop_settle, 
 ECE_BOOTSTRAP = 1000
 
 
-def ece_spread(confidence: np.ndarray, correct: np.ndarray, runs: np.ndarray, seed: int = 0) -> dict:
-    """5th, 50th and 95th percentile of the ECE over bootstrap resamples of the runs.
+def run_spread(statistic, runs: np.ndarray, seed: int = 0) -> dict:
+    """5th, 50th and 95th percentile of ``statistic(pick)`` over bootstrap resamples of the runs.
 
     Windows of one run are not independent, so whole runs are drawn with replacement
-    (:data:`ECE_BOOTSTRAP` times); the spread says how far the ECE of this many runs can be trusted.
+    (:data:`ECE_BOOTSTRAP` times); ``pick`` indexes the windows of one resample.  The spread says how
+    far a figure of this many runs can be trusted.
     """
     run_ids, index = np.unique(np.asarray(runs), return_inverse=True)
     members = [np.flatnonzero(index == k) for k in range(len(run_ids))]
     rng = np.random.default_rng(seed)
-    values = []
-    for _ in range(ECE_BOOTSTRAP):
-        pick = np.concatenate([members[k] for k in rng.integers(len(members), size=len(members))])
-        values.append(expected_calibration_error(confidence[pick], correct[pick]))
+    values = [statistic(np.concatenate([members[k] for k in rng.integers(len(members), size=len(members))]))
+              for _ in range(ECE_BOOTSTRAP)]
     p5, p50, p95 = np.percentile(values, [5, 50, 95])
     return {"p5": float(p5), "median": float(p50), "p95": float(p95), "resamples": ECE_BOOTSTRAP, "runs": len(run_ids)}
+
+
+def ece_spread(confidence: np.ndarray, correct: np.ndarray, runs: np.ndarray, seed: int = 0) -> dict:
+    """Run-bootstrap spread (:func:`run_spread`) of the expected calibration error."""
+    return run_spread(lambda pick: expected_calibration_error(confidence[pick], correct[pick]), runs, seed)
 
 
 def _scores(true: list[str], answer: list[str], confidence: np.ndarray, best: list[str], classes: tuple[str, ...],
@@ -72,6 +76,7 @@ def _scores(true: list[str], answer: list[str], confidence: np.ndarray, best: li
     return {
         "windows": int(len(true_a)),
         "accuracy": float(np.mean(answer_a == true_a)),
+        "accuracy_bootstrap": run_spread(lambda pick: np.mean(answer_a[pick] == true_a[pick]), np.array(runs)),
         "mechanism_accuracy": float(np.mean(mech_answer == mech_true)),
         "per_class_recall": recall,
         "expected_calibration_error": expected_calibration_error(confidence, best_a == true_a),

@@ -1,20 +1,25 @@
 """Acceptance of issue 14: classification across the declared acquisition envelope.
 
-    python tests/benchmarks/bench_daq_envelope.py --train TRAIN --eval EVAL --emulated EMU --work WORK
+    python tests/benchmarks/bench_daq_envelope.py --train TRAIN --eval EVAL [EVAL2 ...] --emulated EMU [EMU2 ...] --work WORK
 
 ``TRAIN`` is a training set (``drilltwin dataset --runs-per-class 20 --duration 22
---model-variation 0.15 --fill``), ``EVAL`` a set on seeds no test or calibration uses (``--first-seed
-900 --runs-per-class 3 --duration 22``), ``EMU`` an emulated set (``--emulate --first-seed 950``).
+--model-variation 0.15 --fill``), ``EVAL`` sets on seeds no test or calibration uses (``--first-seed
+900 --runs-per-class 3 --duration 22``, and to decide the targets ``--first-seed 903 --runs-per-class 6``),
+``EMU`` emulated sets (``--emulate --first-seed 950 --runs-per-class 3``, then ``--first-seed 953
+--runs-per-class 6``).  Several sets are scored as one (their runs numbered in turn, so the first
+set's runs keep their chains), the first set's figures printed beside.
 The bank is trained as ``drilltwin train`` trains it by default (chains drawn across
 ``classifiers/daq_envelope.toml``; with ``--calibration CAL``, an emulated set on seeds 700-702, its
-posteriors fitted there as ``--calibration-data`` does) unless ``WORK/model`` exists.  Printed, with their targets:
+posteriors fitted there as ``--calibration-data`` does) unless ``WORK/model`` exists.  Printed, with their targets,
+every figure with the 5-95 % spread of its bootstrap over the evaluation runs (windows of one run share
+its physics; 30 runs know an ECE to a few hundredths), and at the end the decision on each target: the point
+estimate against it, "sure" when the whole interval lies on the same side:
 
 * every ``EVAL`` run recorded through ``--chains`` chains drawn at random across the envelope
   (seeds ``[CHAIN_SEED, run, k]``, used nowhere else), one 20 s window each after the 2 s start-up:
-  ten-class accuracy (>= 0.90), mechanism (>= 0.97), ECE (<= 0.05) with the 5-95 % spread of its
-  bootstrap over the evaluation runs (30 runs: the ECE is known to a few hundredths), UNKNOWN share; with four
+  ten-class accuracy (>= 0.90), mechanism (>= 0.97), ECE (<= 0.05), UNKNOWN share; with four
   channels and with the paper's three (no lateral accelerometer);
-* the emulator set through ``evaluate`` (>= 0.94 ten-class);
+* the emulator sets scored as ``drilltwin evaluate`` scores them (>= 0.94 ten-class);
 * sensor-fault windows flagged on the chain-recorded set (>= 0.95), per kind;
 * out of the envelope: each channel in turn with white noise of 10 times the envelope's upper end:
   the share answered UNKNOWN with that channel named, and any confident (p > 0.5) wrong class;
@@ -42,7 +47,7 @@ sys.path[:0] = [str(ROOT)]
 
 from classifiers.calibration import expected_calibration_error  # noqa: E402
 from classifiers.daq import DAQSettings, acquire  # noqa: E402
-from classifiers.evaluation import ece_spread, evaluate_bank  # noqa: E402
+from classifiers.evaluation import ece_spread, evaluate_bank, run_spread  # noqa: E402
 from classifiers.hmm_bank import HMMBank  # noqa: E402
 from classifiers.labels import UNKNOWN, mechanism_of  # noqa: E402
 from classifiers.measurements import CHANNELS, check_measurements, drop_settle, read_manifest, read_measurements  # noqa: E402
@@ -56,9 +61,11 @@ def _cpu_s() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def _score(bank: HMMBank, tables: list[tuple[str, pd.DataFrame, int]], absent: tuple[str, ...] = ()) -> dict:
-    """Figures of the windows of ``(label, table, run)`` triples; ``run`` (the source run) groups the
-    windows the ECE's bootstrap draws together."""
+def _score(bank: HMMBank, tables: list[tuple[str, pd.DataFrame, int]], absent: tuple[str, ...] = (),
+           first: int | None = None) -> dict:
+    """Figures of the windows of ``(label, table, run)`` triples; ``run`` (the source run's index)
+    groups the windows the run bootstrap draws together.  With ``first``, the same figures of the
+    runs numbered below it (the set the benchmark had before it was enlarged) under ``"first"``."""
     true, answer, best, confidence, reasons, runs = [], [], [], [], [], []
     for label, table, run in tables:
         result = bank.classify_frame(table.assign(**{c: np.nan for c in absent}), hop_s=bank.window_s)
@@ -69,31 +76,74 @@ def _score(bank: HMMBank, tables: list[tuple[str, pd.DataFrame, int]], absent: t
             best.append(result.best[i])
             confidence.append(float(result.posterior[i].max()))
             reasons.append(result.reasons[i])
-    true, answer, best = (np.array(v, dtype=object) for v in (true, answer, best))
+    windows = {"true": np.array(true, dtype=object), "answer": np.array(answer, dtype=object),
+               "best": np.array(best, dtype=object), "confidence": np.array(confidence), "run": np.array(runs)}
+    figures = _figures(windows)
+    figures["reasons"] = reasons
+    if first is not None and np.any(windows["run"] >= first):
+        figures["first"] = _figures({k: v[windows["run"] < first] for k, v in windows.items()})
+    return figures
+
+
+def _figures(w: dict) -> dict:
+    """Accuracy, mechanism accuracy and ECE of windows ``w`` (arrays by window), each with the 5-95 %
+    spread of its bootstrap over the runs: windows of one run share its physics."""
+    right = w["answer"] == w["true"]
+    mechanism = np.array([mechanism_of(a) == mechanism_of(t) for a, t in zip(w["answer"], w["true"])])
+    best_right = w["best"] == w["true"]
     return {
-        "windows": int(len(true)),
-        "accuracy": float(np.mean(answer == true)),
-        "mechanism_accuracy": float(np.mean([mechanism_of(a) == mechanism_of(t) for a, t in zip(answer, true)])),
-        "ece": expected_calibration_error(np.array(confidence), best == true),
-        # Windows of one run share its physics: the ECE's sampling spread is that of the runs.
-        "ece_bootstrap": ece_spread(np.array(confidence), best == true, np.array(runs), seed=CHAIN_SEED),
-        "unknown": float(np.mean(answer == UNKNOWN)),
-        "confident_wrong": int(np.sum((answer != UNKNOWN) & (answer != true) & (np.array(confidence) > 0.5))),
-        "wrong": sorted({f"{t}->{a}" for t, a in zip(true, answer) if t != a}),
-        "reasons": reasons,
+        "windows": int(len(right)),
+        "runs": int(len(np.unique(w["run"]))),
+        "accuracy": float(np.mean(right)),
+        "accuracy_bootstrap": run_spread(lambda pick: np.mean(right[pick]), w["run"], seed=CHAIN_SEED),
+        "mechanism_accuracy": float(np.mean(mechanism)),
+        "mechanism_bootstrap": run_spread(lambda pick: np.mean(mechanism[pick]), w["run"], seed=CHAIN_SEED),
+        "ece": expected_calibration_error(w["confidence"], best_right),
+        "ece_bootstrap": ece_spread(w["confidence"], best_right, w["run"], seed=CHAIN_SEED),
+        "unknown": float(np.mean(w["answer"] == UNKNOWN)),
+        "confident_wrong": int(np.sum((w["answer"] != UNKNOWN) & ~right & (w["confidence"] > 0.5))),
+        "wrong": sorted({f"{t}->{a}" for t, a in zip(w["true"], w["answer"]) if t != a}),
     }
 
 
+def _interval(s: dict, key: str) -> str:
+    spread = s[f"{key}_bootstrap"]
+    return f"{s[key]:.3f} ({spread['p5']:.3f}-{spread['p95']:.3f})"
+
+
+#: The issue's targets: figure, ``>=`` or ``<=``, bound.
+TARGETS = {"accuracy": (">=", 0.90), "mechanism": (">=", 0.97), "ece": ("<=", 0.05)}
+
+
+def _verdict(s: dict, key: str, target: tuple[str, float]) -> str:
+    """Decided on the point estimate; the run-bootstrap interval says how sure: ``sure`` when all of
+    it lies on the estimate's side of the target, ``unsure`` when it straddles the target."""
+    sense, bound = target
+    value, spread = s[key if key != "mechanism" else "mechanism_accuracy"], s[f"{key}_bootstrap"]
+    met = value >= bound if sense == ">=" else value <= bound
+    inside = [p >= bound if sense == ">=" else p <= bound for p in (spread["p5"], spread["p95"])]
+    return f"{'met' if met else 'NOT met'} ({'sure' if inside[0] == inside[1] else 'unsure'})"
+
+
 def _print(name: str, s: dict) -> None:
-    spread = s["ece_bootstrap"]
-    print(f"  {name:<44} accuracy {s['accuracy']:.3f}, mechanism {s['mechanism_accuracy']:.3f}, ECE {s['ece']:.3f} "
-          f"(run bootstrap 5-95 % {spread['p5']:.3f}-{spread['p95']:.3f}), "
-          f"UNKNOWN {s['unknown']:.3f} ({s['windows']} windows)" + (f"; wrong: {', '.join(s['wrong'][:8])}" if s["wrong"] else ""),
+    mech = dict(s, mechanism=s["mechanism_accuracy"])
+    print(f"  {name:<44} accuracy {_interval(s, 'accuracy')}, mechanism {_interval(mech, 'mechanism')}, "
+          f"ECE {_interval(s, 'ece')} [run bootstrap 5-95 %], UNKNOWN {s['unknown']:.3f} "
+          f"({s['runs']} runs, {s['windows']} windows)" + (f"; wrong: {', '.join(s['wrong'][:8])}" if s["wrong"] else ""),
           flush=True)
+    if "first" in s:
+        f = dict(s["first"], mechanism=s["first"]["mechanism_accuracy"])
+        print(f"  {'  of which the first set':<44} accuracy {_interval(f, 'accuracy')}, mechanism {_interval(f, 'mechanism')}, "
+              f"ECE {_interval(f, 'ece')} ({f['runs']} runs)", flush=True)
 
 
-def _ideal(eval_dir: Path) -> list[tuple[str, pd.DataFrame, float, int]]:
-    runs = read_manifest(eval_dir)
+def _decide(name: str, s: dict, targets: dict) -> None:
+    print(f"  {name}: " + "; ".join(f"{key} {_verdict(s, key, t)}" for key, t in targets.items()), flush=True)
+
+
+def _ideal(eval_dirs: list[Path]) -> list[tuple[str, pd.DataFrame, float, int]]:
+    """``(label, table, settle, index)`` of every run of the sets in turn, numbered across them."""
+    runs = pd.concat([read_manifest(d) for d in eval_dirs], ignore_index=True)
     return [(r.label, read_measurements(r.path), float(r.settle), i) for i, r in enumerate(runs.itertuples())]
 
 
@@ -157,8 +207,9 @@ def _pink_current(table: pd.DataFrame, rng: np.random.Generator, bank: HMMBank) 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--train", type=Path, required=True)
-    parser.add_argument("--eval", type=Path, required=True)
-    parser.add_argument("--emulated", type=Path)
+    parser.add_argument("--eval", type=Path, nargs="+", required=True,
+                        help="evaluation sets (several: one set of their runs, the first's figures printed beside)")
+    parser.add_argument("--emulated", type=Path, nargs="+", help="emulated sets, as --eval")
     parser.add_argument("--calibration", type=Path, help="labelled rig (emulator) runs the posteriors are fitted on, "
                                                          "as `drilltwin train --calibration-data`")
     parser.add_argument("--work", type=Path, required=True)
@@ -192,13 +243,15 @@ def main() -> int:
     bank = HMMBank.load(model)
 
     ideal = _ideal(args.eval)
+    first = len(read_manifest(args.eval[0])) if len(args.eval) > 1 else None
     recorded = _recorded(bank, ideal, args.chains)
     print(f"random chains across the envelope, {len(ideal)} unseen runs x {args.chains} chains "
-          "(targets: accuracy >= 0.90, mechanism >= 0.97, ECE <= 0.05):")
-    for name, absent in (("four channels", ()), ("three channels (no lateral_acceleration)", ("lateral_acceleration",))):
-        figures[name] = _score(bank, recorded, absent)
+          "(targets: accuracy >= 0.90, mechanism >= 0.97, ECE <= 0.05; each figure with its run bootstrap 5-95 %):")
+    channel_sets = (("four channels", ()), ("three channels (no lateral_acceleration)", ("lateral_acceleration",)))
+    for name, absent in channel_sets:
+        figures[name] = _score(bank, recorded, absent, first)
         _print(name, figures[name])
-    figures["ideal"] = _score(bank, [(label, drop_settle(t, settle), i) for label, t, settle, i in ideal])
+    figures["ideal"] = _score(bank, [(label, drop_settle(t, settle), i) for label, t, settle, i in ideal], first=first)
     _print("the same runs as simulated (no chain)", figures["ideal"])
 
     print("out of the envelope: one channel at 10 x the envelope's noise (target: UNKNOWN, channel named):")
@@ -235,19 +288,25 @@ def main() -> int:
     print(f"classify one 20 s window at 1 kHz: median {figures['classify_ms']['median']:.1f} ms, max "
           f"{figures['classify_ms']['max']:.1f} ms; target <= 50 ms", flush=True)
 
-    runs = read_manifest(args.eval)
+    runs = pd.concat([read_manifest(d) for d in args.eval], ignore_index=True)
     report = evaluate_bank(bank, runs, seed=CHAIN_SEED, random_chains=True)
     figures["faults"] = report["rejection"]
     kinds = ", ".join(f"{k} {v:.2f}" for k, v in report["rejection"]["fault_windows_by_kind"].items())
     print(f"sensor-fault windows flagged on chain-recorded runs: {report['rejection']['fault_windows']:.3f} ({kinds}); "
           "target >= 0.95", flush=True)
     if args.emulated:
-        report = evaluate_bank(bank, read_manifest(args.emulated), seed=CHAIN_SEED)
-        figures["emulator"] = report["hmm"]
-        h = report["hmm"]
-        print(f"emulator ({h['windows']} windows): accuracy {h['accuracy']:.3f}, mechanism {h['mechanism_accuracy']:.3f}, "
-              f"ECE {h['expected_calibration_error']:.3f}; faults flagged {report['rejection']['fault_windows']:.3f}; "
-              "target >= 0.94", flush=True)
+        emulated = _ideal(args.emulated)
+        first_emulated = len(read_manifest(args.emulated[0])) if len(args.emulated) > 1 else None
+        figures["emulator"] = _score(bank, [(label, drop_settle(t, settle), i) for label, t, settle, i in emulated],
+                                     first=first_emulated)
+        print("emulator (target: accuracy >= 0.94):")
+        _print("emulated runs as `drilltwin evaluate` scores them", figures["emulator"])
+    print("decisions, on the point estimate of the whole set; sure when its run-bootstrap 5-95 % interval lies on "
+          "the same side of the target:")
+    for name, _absent in channel_sets:
+        _decide(name, figures[name], TARGETS)
+    if args.emulated:
+        _decide("emulator", figures["emulator"], {"accuracy": (">=", 0.94)})
     for s in figures.values():
         if isinstance(s, dict):
             s.pop("reasons", None)

@@ -34,6 +34,8 @@ def test_accuracy_on_unseen_synthetic_runs(evaluation):
     assert 0 <= hmm["expected_calibration_error"] <= 0.1
     spread = hmm["expected_calibration_error_bootstrap"]
     assert spread["runs"] == 30 and spread["p5"] <= spread["median"] <= spread["p95"] <= 1.0
+    hits = hmm["accuracy_bootstrap"]
+    assert hits["runs"] == 30 and hits["p5"] <= hmm["accuracy"] <= hits["p95"] <= 1.0
     assert report["baseline"]["windows"] == 60
     assert (evaluation / "confusion_hmm.png").stat().st_size > 0
     assert (evaluation / "confusion_baseline.png").stat().st_size > 0

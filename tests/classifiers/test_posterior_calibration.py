@@ -112,3 +112,12 @@ def test_ece_run_bootstrap_draws_whole_runs():
     two = ece_spread(np.array([1.0, 1.0, 1.0]), np.array([True, True, False]), np.array(["a", "a", "b"]))
     assert (two["p5"], two["p95"], two["runs"]) == (0.0, 1.0, 2)
     assert two["median"] == pytest.approx(1 / 3)
+
+
+def test_run_bootstrap_of_an_accuracy_draws_whole_runs():
+    from classifiers.evaluation import run_spread
+
+    # run a right twice, run b wrong twice: AA gives 1, BB 0, AB or BA 1/2 (half the draws)
+    right = np.array([True, True, False, False])
+    spread = run_spread(lambda pick: np.mean(right[pick]), np.array(["a", "a", "b", "b"]))
+    assert (spread["p5"], spread["median"], spread["p95"], spread["runs"]) == (0.0, 0.5, 1.0, 2)
