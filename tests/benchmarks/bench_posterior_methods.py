@@ -184,7 +184,7 @@ def measure(problem: Problem, method: str, budget: int, args, folder: Path) -> d
             "wall_s": float(np.mean(walls)), "cpu_s": float(np.mean(cpus)),
             "error": dict(zip(names, np.mean(err, axis=0).tolist())),
             "width": dict(zip(names, np.mean(width, axis=0).tolist())),
-            "mean_error": float(np.mean(err)), "coverage": float(np.mean(covered)), "pairs": int(np.size(covered))}
+            "mean_error": float(np.mean(err)), "max_error": float(np.max(err)), "coverage": float(np.mean(covered)), "pairs": int(np.size(covered))}
 
 
 def drillstring_cost(condition: str, duration: float, runs: int) -> float:
@@ -216,33 +216,40 @@ def print_table(rows: list) -> None:
             print(f"{head}  {name:22s} {100 * r['error'][name]:7.2f}% {100 * r['width'][name]:8.2f}%  {tail}")
 
 
+#: The recovery test's target (issue 16): every parameter within 1 % of the truth.
+RECOVERY = 0.01
+
+
 def extrapolate(rows: list, cost: float, condition: str, n_parameters: int) -> None:
-    """What the ABC budget that matched calibrate on each motor problem costs at the drillstring's price."""
-    print(f"\ndrillstring ({condition}): {cost:.2f} CPU-s per evaluation, {n_parameters} parameters")
+    """What the ABC budgets that matched calibrate on each motor problem, or met the recovery
+    target, cost at the drillstring's measured price per evaluation."""
+    print(f"\ndrillstring ({condition}): {cost:.2f} CPU-s per evaluation, {n_parameters} parameters "
+          f"(the motor has 3: what ABC needs there is a lower bound)")
     for problem in sorted({r["problem"] for r in rows if r["problem"].startswith("motor")}):
-        ours = [r for r in rows if r["problem"] == problem and r["method"] == "calibrate"]
         abc = sorted((r for r in rows if r["problem"] == problem and r["method"] == "abc-smc"),
                      key=lambda r: r["evaluations"])
-        for c in ours:
-            match = next((r for r in abc if r["mean_error"] <= c["mean_error"]), None)
-            line = (f"{problem}: calibrate, {c['evaluations']:.0f} evaluations, mean |error| "
-                    f"{100 * c['mean_error']:.2f} % = {c['evaluations'] * cost / 60:.1f} CPU-min on the drillstring; ")
-            if match is None:
-                best = abc[-1] if abc else None
-                line += ("no ABC budget run reached it" if best is None else
-                         f"ABC-SMC did not reach it in {best['evaluations']:.0f} evaluations "
-                         f"({100 * best['mean_error']:.2f} %), which would be {best['evaluations'] * cost / 3600:.1f} "
-                         f"CPU-h there")
-            else:
-                line += (f"ABC-SMC reached it with {match['evaluations']:.0f} evaluations "
-                         f"({100 * match['mean_error']:.2f} %) = {match['evaluations'] * cost / 3600:.1f} CPU-h "
-                         f"there, {match['evaluations'] / c['evaluations']:.0f}x calibrate's")
-            print(line + f" (for {len(c['error'])} parameters, against the drillstring's {n_parameters})")
+        for c in (r for r in rows if r["problem"] == problem and r["method"] == "calibrate"):
+            print(f"{problem}: calibrate spent {c['evaluations']:.0f} evaluations (mean |error| "
+                  f"{100 * c['mean_error']:.3f} %, largest {100 * c['max_error']:.3f} %) = "
+                  f"{c['evaluations'] * cost / 60:.1f} CPU-min at the drillstring's cost")
+            for label, key, target in (("calibrate's mean |error|", "mean_error", c["mean_error"]),
+                                       (f"the {100 * RECOVERY:.0f} % recovery target", "max_error", RECOVERY)):
+                match = next((r for r in abc if r[key] <= target), None)
+                if match is None and abc:
+                    best = abc[-1]
+                    print(f"  ABC-SMC did not reach {label} in {best['evaluations']:.0f} evaluations "
+                          f"({100 * best[key]:.3f} %): more than {best['evaluations'] * cost / 3600:.1f} CPU-h "
+                          f"at the drillstring's cost")
+                elif match is not None:
+                    print(f"  ABC-SMC reached {label} with {match['evaluations']:.0f} evaluations "
+                          f"({100 * match[key]:.3f} %): {match['evaluations'] * cost / 3600:.1f} CPU-h at the "
+                          f"drillstring's cost, {match['evaluations'] / c['evaluations']:.0f}x calibrate's")
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--truths", type=int, default=3, help="parameter sets drawn from the priors per motor problem (default 3)")
+    parser.add_argument("--truths", type=int, default=3,
+                        help="parameter sets drawn from the priors per motor problem (default 3; 0 skips the motor)")
     parser.add_argument("--budget", type=int, default=40, help="calibrate's evaluations on the motor (default 40)")
     parser.add_argument("--abc-budgets", default="40,400,4000",
                         help="ABC-SMC's evaluations on the motor, comma-separated (default 40,400,4000)")
@@ -272,9 +279,11 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-posterior-") as tmp:
         folder = Path(tmp)
-        problems = [motor_problem("motor", folder / "motor", 0.0, args.truths)]
-        if args.noise:
-            problems.append(motor_problem("motor-noisy", folder / "motor-noisy", args.noise, args.truths))
+        problems = []
+        if args.truths:
+            problems.append(motor_problem("motor", folder / "motor", 0.0, args.truths))
+            if args.noise:
+                problems.append(motor_problem("motor-noisy", folder / "motor-noisy", args.noise, args.truths))
         runs = [(p, "calibrate", args.budget) for p in problems] + [(p, "abc-smc", b) for p in problems for b in budgets]
         if args.drillstring:
             ds = drillstring_problem(args.drillstring, args.duration)
