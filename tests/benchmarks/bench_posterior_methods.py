@@ -179,7 +179,7 @@ def measure(problem: Problem, method: str, budget: int, args, folder: Path) -> d
         walls.append(time.time() - wall), cpus.append(cpu_seconds() - cpu), spent.append(n)
         t = np.array([truth[n] for n in names])
         med, q05, q95 = (np.array(c) for c in zip(*est))
-        err.append(np.abs(med / t - 1.0)), width.append((q95 - q05) / t), covered.append((q05 <= t) & (t <= q95))
+        err.append(np.abs(med / t - 1.0)), width.append((q95 - q05) / np.abs(t)), covered.append((q05 <= t) & (t <= q95))
     return {"problem": problem.name, "method": method, "budget": budget, "evaluations": float(np.mean(spent)),
             "wall_s": float(np.mean(walls)), "cpu_s": float(np.mean(cpus)),
             "error": dict(zip(names, np.mean(err, axis=0).tolist())),
