@@ -207,13 +207,13 @@ def drillstring_cost(condition: str, duration: float, runs: int) -> float:
 
 def print_table(rows: list) -> None:
     print(f"\n{'problem':16s} {'method':9s} {'budget':>6s} {'evals':>6s} {'wall s':>7s} {'CPU s':>7s}  "
-          f"{'parameter':22s} {'|error|':>8s} {'90% width':>9s}  coverage")
+          f"{'parameter':36s} {'|error|':>8s} {'90% width':>9s}  coverage")
     for r in rows:
         for j, name in enumerate(r["error"]):
             head = (f"{r['problem']:16s} {r['method']:9s} {r['budget']:6d} {r['evaluations']:6.0f} "
                     f"{r['wall_s']:7.1f} {r['cpu_s']:7.1f}" if j == 0 else " " * 56)
             tail = f"{100 * r['coverage']:4.0f} % of {r['pairs']}" if j == 0 else ""
-            print(f"{head}  {name:22s} {100 * r['error'][name]:7.2f}% {100 * r['width'][name]:8.2f}%  {tail}")
+            print(f"{head}  {name:36s} {100 * r['error'][name]:7.2g}% {100 * r['width'][name]:8.2g}%  {tail}")
 
 
 #: The recovery test's target (issue 16): every parameter within 1 % of the truth.
@@ -230,7 +230,7 @@ def extrapolate(rows: list, cost: float, condition: str, n_parameters: int) -> N
                      key=lambda r: r["evaluations"])
         for c in (r for r in rows if r["problem"] == problem and r["method"] == "calibrate"):
             print(f"{problem}: calibrate spent {c['evaluations']:.0f} evaluations (mean |error| "
-                  f"{100 * c['mean_error']:.3f} %, largest {100 * c['max_error']:.3f} %) = "
+                  f"{100 * c['mean_error']:.2g} %, largest {100 * c['max_error']:.2g} %) = "
                   f"{c['evaluations'] * cost / 60:.1f} CPU-min at the drillstring's cost")
             for label, key, target in (("calibrate's mean |error|", "mean_error", c["mean_error"]),
                                        (f"the {100 * RECOVERY:.0f} % recovery target", "max_error", RECOVERY)):
@@ -238,11 +238,11 @@ def extrapolate(rows: list, cost: float, condition: str, n_parameters: int) -> N
                 if match is None and abc:
                     best = abc[-1]
                     print(f"  ABC-SMC did not reach {label} in {best['evaluations']:.0f} evaluations "
-                          f"({100 * best[key]:.3f} %): more than {best['evaluations'] * cost / 3600:.1f} CPU-h "
+                          f"({100 * best[key]:.2g} %): more than {best['evaluations'] * cost / 3600:.1f} CPU-h "
                           f"at the drillstring's cost")
                 elif match is not None:
                     print(f"  ABC-SMC reached {label} with {match['evaluations']:.0f} evaluations "
-                          f"({100 * match[key]:.3f} %): {match['evaluations'] * cost / 3600:.1f} CPU-h at the "
+                          f"({100 * match[key]:.2g} %): {match['evaluations'] * cost / 3600:.1f} CPU-h at the "
                           f"drillstring's cost, {match['evaluations'] / c['evaluations']:.0f}x calibrate's")
 
 
