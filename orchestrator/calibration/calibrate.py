@@ -1,19 +1,25 @@
 """Calibrate any co-simulated system's parameters to the statistics of a measurement.
 
-The budget of evaluations is spent in three steps:
+The budget of evaluations is spent in three steps, each deciding one thing:
 
 1. **Noise.**  Evaluations at the nominal parameters with different seeds: the spread of each
    statistic over them is the chaos noise, the scale of its distance (a deterministic model, one
    without a ``nuisance``, needs one).
-2. **Identifiability.**  A Morris design over the priors (:mod:`.sensitivity`): the parameters no
-   statistic determines are reported, kept at nominal and sampled from their prior.
-3. **Posterior.**  Rounds of a surrogate fit and emcee (:mod:`.posterior`): each round simulates
-   draws of the current posterior (the undetermined parameters from their prior) and refits the
-   surrogate around it.  The last round's draws give the fit's band.
+2. **Screening.**  A Morris design over the priors (:mod:`.sensitivity`) decides which parameters
+   move some statistic by more than the noise on their own (the screened ones, reported as the
+   sensitivity study) and so which get quadratic terms in the surrogate; the others get linear
+   ones.  The screening does not decide identifiability: a parameter can move the statistics only
+   jointly with others.
+3. **Posterior.**  Rounds of a surrogate fit and emcee over *every* parameter (:mod:`.posterior`):
+   each round simulates joint draws of the current posterior and refits the surrogate around them.
+   The last round's draws are the ensemble (``posterior.csv``, keeping the parameters'
+   correlations) and their quantiles decide identifiability: a parameter whose 90 % interval stays
+   wider than :data:`IDENTIFIED_WIDTH` of its prior's is reported undetermined (at nominal, with
+   its prior's quantiles), whether the screening found it weak or it is determined only jointly
+   with others (two acting through their product share a ridge).
 
 The distance's scales are widened by the best point's misfit when the model cannot reach the
-measurement (:func:`misfit`).  A screened parameter whose 90 % posterior interval stays wider than :data:`IDENTIFIED_WIDTH` of its
-prior's is reported undetermined too: the statistics move with it, but only jointly with others.
+measurement (:func:`misfit`).
 """
 
 from __future__ import annotations
@@ -102,7 +108,7 @@ def misfit(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray, draws:
     measurement (its form differs from the rig's) gets correspondingly wider intervals instead of
     confidently wrong ones."""
     rng = np.random.default_rng(0)
-    d = surrogate.features_.n_features_in_
+    d = surrogate.dim_
     cloud = rng.uniform(size=(4000, d)) if draws is None else np.vstack([draws, rng.uniform(size=(2000, d))])
     chi2 = np.min(np.sum(((surrogate.predict(cloud) - observed) / sigma) ** 2, axis=1))
     return float(max(1.0, np.sqrt(chi2 / len(observed))))
@@ -135,7 +141,8 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
     (Calibration, dict)
         The calibration and the study behind it: ``"sensitivity"`` (mu* per parameter and
         statistic), ``"scale"``, ``"evaluations"``, ``"simulated"`` (the last round's statistics
-        table) and ``"plan"``.
+        table), ``"plan"`` and ``"sampler"`` (per round: emcee's walkers, steps, acceptance
+        fraction and autocorrelation time, and the surrogate's degree).
     """
     names = [p.name for p in parameters]
     if len(set(names)) != len(names):
@@ -181,54 +188,48 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
     study = morris_screening(names, list(zip(lo, hi)), design, stat_names, y_design, scale)
     active = [i for i, n in enumerate(names) if n in study.screened]
 
-    # 3. posterior rounds on the screened parameters
+    # 3. posterior rounds on every parameter, quadratic in the screened ones
     x_all = np.vstack([np.tile(nominal, (len(y_nom), 1)), design])
     y_all = np.vstack([y_nom, y_design])
 
     def unit(x):
-        return (x[:, active] - lo[active]) / (hi[active] - lo[active])
+        return (x - lo) / (hi - lo)
 
-    draws = None
+    # The local weights measure nearness in the screened parameters, where the surrogate is curved.
+    near = active or list(range(len(names)))
+    draws, sampler = None, []
     y_last, x_last = y_design, design
-    if active:
-        for r in range(ROUNDS + 1):
-            u = unit(x_all)
-            surrogate = Surrogate()
-            w = None if draws is None else local_weights(u, draws, min_points=3 * (len(active) + 1))
-            surrogate.fit(u, y_all, w)
-            sigma = np.sqrt(scale**2 + surrogate.residual_**2)
-            sigma = sigma * misfit(surrogate, y_obs, sigma, draws)
-            draws = sample_posterior(surrogate, y_obs, sigma, len(active), seed + r,
-                                     start=None if r == 0 else draws[:200])
-            if r == ROUNDS:
-                break
-            picks = draws[rng.choice(len(draws), size=spent.per_round, replace=False)]
-            x_new = lo + rng.uniform(size=(spent.per_round, len(names))) * (hi - lo)
-            x_new[:, active] = lo[active] + picks * (hi[active] - lo[active])
-            y_new = run(x_new)
-            x_all, y_all = np.vstack([x_all, x_new]), np.vstack([y_all, y_new])
-            x_last, y_last = x_new, y_new
+    for r in range(ROUNDS + 1):
+        u = unit(x_all)
+        surrogate = Surrogate(quadratic=tuple(active))
+        w = None if draws is None else local_weights(u[:, near], draws[:, near], min_points=3 * (len(names) + 1))
+        surrogate.fit(u, y_all, w)
+        sigma = np.sqrt(scale**2 + surrogate.residual_**2)
+        sigma = sigma * misfit(surrogate, y_obs, sigma, draws)
+        draws, info = sample_posterior(surrogate, y_obs, sigma, len(names), seed + r,
+                                       start=None if r == 0 else draws[:200])
+        sampler.append({**info, "degree": surrogate.degree_})
+        if r == ROUNDS:
+            break
+        picks = draws[rng.choice(len(draws), size=spent.per_round, replace=False)]
+        x_new = lo + picks * (hi - lo)
+        y_new = run(x_new)
+        x_all, y_all = np.vstack([x_all, x_new]), np.vstack([y_all, y_new])
+        x_last, y_last = x_new, y_new
 
-    # the estimates and the ensemble
-    post = np.empty((ENSEMBLE, len(names)))
+    # the estimates and the ensemble: joint draws of every parameter
+    values = lo + draws * (hi - lo)
+    samples = pd.DataFrame(values[rng.choice(len(draws), size=ENSEMBLE, replace=True)], columns=names)
+    samples[WEIGHT] = 1.0 / ENSEMBLE
     estimates = []
-    ens_rows = rng.choice(len(draws), size=ENSEMBLE, replace=True) if draws is not None else None
     for i, p in enumerate(parameters):
         prior = p.prior
-        identified = False
-        if i in active:
-            col = lo[i] + draws[:, active.index(i)] * (hi[i] - lo[i])
-            q05, med, q95 = np.quantile(col, [0.05, 0.5, 0.95])
-            identified = (q95 - q05) <= IDENTIFIED_WIDTH * 0.9 * (prior.high - prior.low)
-        if identified:
-            post[:, i] = col[ens_rows]
+        q05, med, q95 = np.quantile(values[:, i], [0.05, 0.5, 0.95])
+        if (q95 - q05) <= IDENTIFIED_WIDTH * 0.9 * (prior.high - prior.low):
             estimates.append(Estimate(p.name, p.unit, prior, float(med), float(q05), float(q95), True))
         else:
-            post[:, i] = rng.uniform(prior.low, prior.high, size=ENSEMBLE)
             estimates.append(Estimate(p.name, p.unit, prior, prior.nominal, _prior_quantile(prior, 0.05),
                                       _prior_quantile(prior, 0.95), False))
-    samples = pd.DataFrame(post, columns=names)
-    samples[WEIGHT] = 1.0 / ENSEMBLE
 
     units = {s.name: s.unit for s in table}
     fit = {}
@@ -244,4 +245,5 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
     return calibration, {"sensitivity": sensitivity, "mu_star": study, "scale": scale,
                          "evaluations": evaluator.count, "simulated_runs": evaluator.simulated,
                          "last_round": pd.DataFrame(y_last, columns=stat_names),
-                         "last_values": pd.DataFrame(x_last, columns=names), "plan": spent}
+                         "last_values": pd.DataFrame(x_last, columns=names), "plan": spent,
+                         "sampler": sampler}

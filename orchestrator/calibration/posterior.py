@@ -1,17 +1,22 @@
-"""The posterior of the determined parameters: a regression surrogate of the statistics, sampled by emcee.
+"""The posterior of every calibrated parameter: a regression surrogate of the statistics, sampled by emcee.
 
 Each evaluation costs seconds of co-simulation, so the posterior is not sampled on the simulator
 itself (ABC-SMC needs thousands of evaluations per population in twenty dimensions).  Instead a
-quadratic ridge regression of every statistic on the screened parameters (scaled to ``[0, 1]`` over
-their priors) is fitted to the evaluations made so far, and emcee's affine-invariant ensemble
-samples the posterior it implies:
+ridge regression of every statistic on all calibrated parameters (scaled to ``[0, 1]`` over their
+priors) is fitted to the evaluations made so far, and emcee's affine-invariant ensemble samples
+the posterior it implies:
 
     log p(u | s) = -1/2 sum_j ((s_j - f_j(u)) / sigma_j)^2,  u in [0, 1]^d (the uniform prior),
 
 with ``sigma_j^2`` the statistic's scale (chaos noise and acquisition floor) plus the surrogate's
-residual variance (what the undetermined parameters, the seed and the regression leave).  Each
-round of the calibration simulates draws of this posterior and refits the surrogate with weights
-that favour points near it (:func:`local_weights`), so the regression need only hold locally.
+residual variance (what the seed and the regression leave).  The regression is quadratic in the
+parameters the screening found strong (``quadratic``) and linear in the others: a weak parameter
+moves the statistics little over its prior, so a slope carries its effect, and as an input (rather
+than residual) its effect is shared by every statistic it moves, so a parameter determined only
+jointly with it (two acting through their product) gets the wide marginal along their ridge
+instead of a narrow one at the weak one's nominal value.  Each round of the calibration simulates
+draws of this posterior and refits the surrogate with weights that favour points near it
+(:func:`local_weights`), so the regression need only hold locally.
 """
 
 from __future__ import annotations
@@ -23,25 +28,37 @@ import numpy as np
 
 @dataclass
 class Surrogate:
-    """Quadratic (or linear, when the points are too few) ridge regression of statistics on ``u``.
+    """Ridge regression of statistics on ``u``: linear in every column, plus the squares and cross
+    products of the ``quadratic`` columns when the points support them.
 
-    Fitted attributes end in ``_``: ``degree_``, ``residual_`` (weighted residual rms of each
-    statistic, shape (n_statistics,)).
+    The quadratic terms are fitted when the effective number of points (Kish's, of the weights) is
+    at least twice the features and intercept; else the regression stays linear, so that the
+    residual (with its degrees of freedom) is not an interpolation's zero.
+
+    Fitted attributes end in ``_``: ``degree_`` (2 with the quadratic terms, else 1), ``dim_``
+    (columns of ``u``), ``residual_`` (weighted residual rms of each statistic, shape
+    (n_statistics,)).
     """
 
     alpha: float = 1e-6
+    quadratic: tuple | None = None
+
+    def _features(self, u: np.ndarray) -> np.ndarray:
+        q = u[:, list(self.pairs_[:, 0])] * u[:, list(self.pairs_[:, 1])]
+        return np.hstack([u, q])
 
     def fit(self, u: np.ndarray, y: np.ndarray, weights: np.ndarray | None = None) -> "Surrogate":
         from sklearn.linear_model import Ridge
-        from sklearn.preprocessing import PolynomialFeatures
 
         u = np.atleast_2d(np.asarray(u, float))
         w = np.ones(len(u)) if weights is None else np.asarray(weights, float)
         n_eff = w.sum() ** 2 / np.sum(w**2)
-        d = u.shape[1]
-        self.degree_ = 2 if n_eff >= 2 * (1 + d + d * (d + 1) // 2) else 1
-        self.features_ = PolynomialFeatures(self.degree_, include_bias=False).fit(u)
-        x = self.features_.transform(u)
+        self.dim_ = u.shape[1]
+        cols = range(self.dim_) if self.quadratic is None else self.quadratic
+        pairs = np.array([(a, b) for k, a in enumerate(cols) for b in list(cols)[k:]], int).reshape(-1, 2)
+        self.degree_ = 2 if len(pairs) and n_eff >= 2 * (1 + self.dim_ + len(pairs)) else 1
+        self.pairs_ = pairs if self.degree_ == 2 else pairs[:0]
+        x = self._features(u)
         self.mean_ = np.average(y, axis=0, weights=w)
         self.regression_ = Ridge(alpha=self.alpha).fit(x, y - self.mean_, sample_weight=w)
         resid = y - self.predict(u)
@@ -51,7 +68,7 @@ class Surrogate:
 
     def predict(self, u: np.ndarray) -> np.ndarray:
         """Statistics at ``u``, shape (n_points, n_statistics)."""
-        return self.regression_.predict(self.features_.transform(np.atleast_2d(u))) + self.mean_
+        return self.regression_.predict(self._features(np.atleast_2d(u))) + self.mean_
 
 
 def log_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray):
@@ -67,12 +84,15 @@ def log_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray)
 
 
 def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray, dim: int, seed: int,
-                     start: np.ndarray | None = None, steps: int = 1500, keep: int = 2000) -> np.ndarray:
-    """``keep`` draws of the posterior in ``[0, 1]^dim`` (emcee, burn-in of a third of ``steps`` dropped)."""
+                     start: np.ndarray | None = None, steps: int = 1500, keep: int = 2000) -> tuple[np.ndarray, dict]:
+    """``keep`` draws of the posterior in ``[0, 1]^dim`` (emcee, burn-in of a third of ``steps``
+    dropped) and the sampler's diagnostics: ``walkers``, ``steps``, the mean ``acceptance``
+    fraction and the largest integrated ``autocorrelation`` time over the parameters [steps]
+    (emcee's estimate on the kept part of the chain, which should be dozens of them long)."""
     import emcee
 
     rng = np.random.default_rng(seed)
-    walkers = max(4 * dim, 24)
+    walkers = max(4 * dim, 24)  # emcee's stretch move needs more than 2 * dim walkers
     logp = log_posterior(surrogate, observed, sigma)
     # Start the walkers at the best of a space-filling cloud, spread a little around it.
     cloud = rng.uniform(size=(4000, dim)) if start is None else np.vstack([start, rng.uniform(size=(2000, dim))])
@@ -82,7 +102,11 @@ def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarr
     sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()  # reproducible moves
     sampler.run_mcmc(p0, steps, progress=False)
     chain = sampler.get_chain(discard=steps // 3, flat=True)
-    return chain[rng.choice(len(chain), size=min(keep, len(chain)), replace=False)]
+    # tol=0: the estimate is reported, not checked against the chain's length (the caller judges it)
+    tau = emcee.autocorr.integrated_time(sampler.get_chain(discard=steps // 3), tol=0)
+    info = {"walkers": walkers, "steps": steps, "acceptance": float(np.mean(sampler.acceptance_fraction)),
+            "autocorrelation": float(np.nanmax(tau))}
+    return chain[rng.choice(len(chain), size=min(keep, len(chain)), replace=False)], info
 
 
 def local_weights(u: np.ndarray, posterior: np.ndarray, width: float = 3.0, min_points: int = 0) -> np.ndarray:

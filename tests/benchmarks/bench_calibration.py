@@ -63,7 +63,9 @@ def run_case(name: str, seed: int, table, truth: dict, args, work: Path | None, 
                      "q95": e.q95, "error": e.median / true - 1.0, "covered": bool(e.q05 <= true <= e.q95),
                      "strength": study["sensitivity"]["strength"][e.name]})
     info = {"case": name, "recovery": recovery, "wall_s": wall, "cpu_s": cpu, "evaluations": study["evaluations"],
-            "simulated": study["simulated_runs"], "distance": cal.fit["distance"]}
+            "simulated": study["simulated_runs"], "distance": cal.fit["distance"],
+            "acceptance": study["sampler"][-1]["acceptance"], "autocorrelation": study["sampler"][-1]["autocorrelation"],
+            "walkers": study["sampler"][-1]["walkers"], "steps": study["sampler"][-1]["steps"]}
     if work is not None:  # each case as it ends: an interrupted benchmark keeps the cases it finished
         write_calibration(work / "calibration", cal, system, model.values,
                           {**study["sensitivity"], "evaluations": study["evaluations"]})
@@ -145,7 +147,8 @@ def main(argv=None) -> int:
     for info in runs:
         print(f"{info['case']:8s}{' recovery' if info['recovery'] else '         '} wall {info['wall_s'] / 60:5.1f} min, "
               f"CPU {info['cpu_s'] / 60:5.1f} min, {info['evaluations']} evaluations ({info['simulated']} simulated), "
-              f"fit distance {info['distance']:.2f}")
+              f"fit distance {info['distance']:.2f}; emcee {info['walkers']} walkers x {info['steps']} steps, "
+              f"acceptance {info['acceptance']:.2f}, autocorrelation {info['autocorrelation']:.0f} steps")
     if args.work:
         (args.work / "benchmark.json").write_text(json.dumps({"rows": rows, "runs": runs}, indent=2))
     return 0
