@@ -182,7 +182,7 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
     table = tuple(floors.get(s, Statistic(s, "", 1e-12, GENERIC_FLOOR)) for s in stat_names)
     scale = scales(table, spread, np.median(y_nom, axis=0))
 
-    # 2. identifiability
+    # 2. the screening: which parameters get quadratic terms
     design = morris_design(names, list(zip(lo, hi)), spent.trajectories, seed)
     y_design = run(design)
     study = morris_screening(names, list(zip(lo, hi)), design, stat_names, y_design, scale)

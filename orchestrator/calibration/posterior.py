@@ -84,11 +84,16 @@ def log_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray)
 
 
 def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray, dim: int, seed: int,
-                     start: np.ndarray | None = None, steps: int = 1500, keep: int = 2000) -> tuple[np.ndarray, dict]:
+                     start: np.ndarray | None = None, steps: int = 6000, keep: int = 2000) -> tuple[np.ndarray, dict]:
     """``keep`` draws of the posterior in ``[0, 1]^dim`` (emcee, burn-in of a third of ``steps``
     dropped) and the sampler's diagnostics: ``walkers``, ``steps``, the mean ``acceptance``
     fraction and the largest integrated ``autocorrelation`` time over the parameters [steps]
-    (emcee's estimate on the kept part of the chain, which should be dozens of them long)."""
+    (emcee's estimate on the kept part of the chain, which should be many of them long).
+
+    The default ``steps`` is for twenty-odd parameters against the prior's walls: there the stretch
+    move accepts about a tenth of its proposals and the autocorrelation time is some 400 steps
+    (on the BB-M rig's surrogate; 110 estimated from 1500 steps, which are too few to see it), so
+    the burn-in spans about five of them and the kept chain ten; that costs about 7 s per round."""
     import emcee
 
     rng = np.random.default_rng(seed)
