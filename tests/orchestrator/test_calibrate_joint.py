@@ -65,7 +65,7 @@ def test_parameters_acting_as_a_product_are_not_identified_alone(tmp_path):
     with Evaluator(model, cache=tmp_path / "cache", workers=1) as ev:
         cal, study = calibrate(model, parameters, measured, budget=60, statistics=FLOORS, evaluator=ev, seed=5)
     print("screened", study["mu_star"].screened, "strength", study["sensitivity"]["strength"])
-    print("sampler", study.get("sampler", [None])[-1])
+    print("sampler", study["sampler"][-1])
     est = {e.name: e for e in cal.estimates}
     for e in cal.estimates:
         print(e.name, TRUE[e.name], e.median, e.q05, e.q95, e.identifiable)
