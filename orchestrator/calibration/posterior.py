@@ -1,7 +1,8 @@
 """The posterior of every calibrated parameter: a regression surrogate of the statistics, sampled by emcee.
 
 Each evaluation costs seconds of co-simulation, so the posterior is not sampled on the simulator
-itself (ABC-SMC needs thousands of evaluations per population in twenty dimensions).  Instead a
+itself: pyabc's ABC-SMC needed about 4300 evaluations to bring three motor parameters within 1 %,
+which this surrogate does in 40 (``tests/benchmarks/bench_posterior_methods.py``).  Instead a
 ridge regression of every statistic on all calibrated parameters (scaled to ``[0, 1]`` over their
 priors) is fitted to the evaluations made so far, and emcee's affine-invariant ensemble samples
 the posterior it implies:
