@@ -139,6 +139,16 @@ def _img(data: str, caption: str) -> str:
     return f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}"/><figcaption>{html.escape(caption)}</figcaption></figure>'
 
 
+def ensemble_words(band: dict) -> str:
+    """What the calibrated rig's life interval is taken over, in words."""
+    members = band.get("members", band["draws"])
+    how = (f"weighted by how well their surface statistics match the measurement's, "
+           f"{band['effective_members']:.1f} effective" if band.get("weighted") else
+           "weighted alike (no surface statistics to weigh them by)")
+    return (f"{members} runs of the calibrated rig ({band['draws']} posterior draws, each from an initial state of its "
+            f"own{', and the posterior medians' if members > band['draws'] else ''}), {how}")
+
+
 def calibration_section(prog: dict) -> list[str]:
     """HTML of the calibrated rig: its life against the nominal rig's, the life interval, the parameter table."""
     cal, band = prog["calibration"], prog["life_interval"]
@@ -150,8 +160,8 @@ def calibration_section(prog: dict) -> list[str]:
     parts.append(f"<p>Life in the identified condition on the calibrated rig: <b>{prog['identified_life_s'] / 3600:.4g} h</b>; "
                  f"on the nominal rig: <b>{prog['nominal_life_s'] / 3600:.4g} h</b>.")
     if band:
-        parts.append(f" 5-95 % interval from {band['draws']} posterior draws: <b>{band['q05_s'] / 3600:.4g} to "
-                     f"{band['q95_s'] / 3600:.4g} h</b> (median {band['median_s'] / 3600:.4g} h).")
+        parts.append(f" 5-95 % interval over {ensemble_words(band)}: <b>{band['q05_s'] / 3600:.4g} to "
+                     f"{band['q95_s'] / 3600:.4g} h</b> (median {band['median_s'] / 3600:.4g} h, the life given above).")
     cost = prog["nominal_and_interval_cost"]
     parts.append(f" The nominal run and the draws took {cost['wall_time_s']:.0f} s for {cost['prognoses']} prognoses.</p>")
     parts.append("<table><tr><th>parameter</th><th>unit</th><th>prior (nominal, range)</th><th>posterior median</th>"

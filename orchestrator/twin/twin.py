@@ -116,14 +116,29 @@ def load_history(condition: str, settings: TwinSettings, progress=None,
     db = load_database()
     path = db / f"{condition}_{key}.parquet"
     if path.exists():
-        return read_table(path), json.loads(path.with_suffix(".json").read_text()), True
+        record = json.loads(path.with_suffix(".json").read_text())
+        if "surface_statistics" in record:  # a history kept before they were: run again
+            return read_table(path), record, True
     run = run_scenario(scenario, settings.seed, settings.duration, overrides=overrides, system=system, progress=progress)
     loads = run.loads[run.loads[TIME.name] >= settings.settle].reset_index(drop=True)
     record = {**key_data, "label_by_truth": run.label, "metrics": run.metrics,
-              "mean_rotary_speed": float(run.measurements["rotary_speed"][run.measurements[TIME.name] >= settings.settle].mean())}
+              "mean_rotary_speed": float(run.measurements["rotary_speed"][run.measurements[TIME.name] >= settings.settle].mean()),
+              "surface_statistics": surface_statistics(run.measurements, scenario.settle)}
     write_table(loads, path)
     write_json(record, path.with_suffix(".json"))
     return loads, record, False
+
+
+def surface_statistics(measurements: pd.DataFrame, settle: float) -> dict | None:
+    """The calibration's statistics of a run's or a measurement's four surface channels
+    (:class:`~orchestrator.calibration.statistics.DrillstringStatistics`), which weigh the twin's
+    ensemble members (:mod:`.attractors`); None for a record too short for them."""
+    from orchestrator.calibration.statistics import MIN_SECONDS, DrillstringStatistics
+
+    t = measurements[TIME.name].to_numpy(float)
+    if len(t) < 2 or t[-1] - t[0] - settle < MIN_SECONDS:
+        return None
+    return DrillstringStatistics(settle)(measurements)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -195,9 +210,12 @@ def parameter_table(calibration) -> list[dict]:
 
 def _prognose(condition: str, settings: TwinSettings, overrides: dict | None) -> dict:
     """One reconfigured run and its life (a worker's job: module level, so a process pool can run it)."""
+    from .attractors import member_figures
+
     loads, record, reused = load_history(condition, settings, overrides=overrides)
-    return {**joint_life(loads, record["mean_rotary_speed"], settings), "load_history_reused": reused,
-            "label_by_truth": record["label_by_truth"]}
+    life = joint_life(loads, record["mean_rotary_speed"], settings)
+    return {**life, **member_figures(loads, life), "load_history_reused": reused,
+            "label_by_truth": record["label_by_truth"], "surface_statistics": record["surface_statistics"]}
 
 
 def prognose_many(condition: str, jobs: list) -> list[dict]:
@@ -293,8 +311,10 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
         calibration = rig_calibration(settings, input_path, condition, out)
         if settings.calibrate:  # the report names the calibration made now as it names a given one
             settings = replace(settings, calibration=str(out / "calibration"), calibrate=False)
+        from .attractors import member_figures
+
         plausible = [c for c, p in sorted(posterior.items(), key=lambda kv: -kv[1]) if p >= settings.min_posterior]
-        lives, details = {}, {}
+        lives, details, identified = {}, {}, None
         for c in plausible:
             bar = progress_bar(f"re-running {c}") if progress else None
             overrides = applicable(calibration.values(), calibration.condition, c) if calibration else None
@@ -308,25 +328,66 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
                                  "calibrated" if c == calibration.condition else "calibrated, rig parameters only"}
             if c == condition:
                 write_table(loads, out / "loads.csv")
+                identified = {**member_figures(loads, life), "surface_statistics": record["surface_statistics"]}
+        calibrated = {"nominal_life_s": lives[condition], "calibration": None}
+        if calibration is not None:
+            calibrated = calibrated_prognosis(calibration, condition, settings, out, meas, identified)
+            if calibrated["life_interval"]:  # the calibrated rig's life is its ensemble's weighted median
+                lives[condition] = calibrated["life_interval"]["median_s"]
         report["prognosis"] = {"identified": condition, "identified_life_s": lives[condition],
                                "identified_life_hours": lives[condition] / 3600.0, **combine_lives(lives, posterior),
                                "conditions": details,
-                               "rig": "nominal" if calibration is None else "calibrated",
-                               "nominal_life_s": lives[condition], "calibration": None}
-        if calibration is not None:
-            report["prognosis"].update(calibrated_prognosis(calibration, condition, settings, out))
+                               "rig": "nominal" if calibration is None else "calibrated", **calibrated}
     from .report import write_report
 
     write_report(report, meas, result, bank, Path(model_dir), out)
     return report
 
 
-def calibrated_prognosis(calibration, condition: str, settings: TwinSettings, out: Path) -> dict:
-    """What a calibrated twin adds to the prognosis: the life on the nominal rig, the life interval
-    from the posterior, the parameter table and the fit figure (copied into ``out``)."""
+def posterior_jobs(calibration, condition: str, settings: TwinSettings) -> list:
+    """``settings.life_draws`` jobs for :func:`prognose_many`: posterior draws of the calibrated rig in
+    ``condition``, each from an initial state of its own (seeds after ``settings.seed``)."""
+    if not settings.life_draws:
+        return []
+    return [(replace(settings, seed=settings.seed + 1 + i), applicable(d, calibration.condition, condition))
+            for i, d in enumerate(calibration.draws(settings.life_draws, seed=settings.seed))]
+
+
+def weigh_ensemble(calibration, condition: str, members: list, measurement: pd.DataFrame | None) -> dict:
+    """:func:`~.attractors.ensemble_prognosis` of the calibrated rig's ``members`` against
+    ``measurement``'s surface statistics, on the calibration's scales (the members' own spread for a
+    calibration that keeps none). A measurement too short for the statistics, or a calibration made
+    in another condition (its scales and operating point are another measurement's), weighs the
+    members alike."""
+    from orchestrator.experiments.scenarios import get_scenario
+
+    from .attractors import ensemble_prognosis
+
+    observed = None
+    if measurement is not None and calibration.condition == condition:
+        observed = surface_statistics(measurement, get_scenario(condition).settle)
+    scale = {k: v["scale"] for k, v in calibration.fit.items() if isinstance(v, dict) and "scale" in v}
+    if observed is not None and not set(observed) <= set(scale):
+        scale = None
+    return ensemble_prognosis(members, observed, scale or None)
+
+
+def calibrated_prognosis(calibration, condition: str, settings: TwinSettings, out: Path,
+                         measurement: pd.DataFrame | None = None, identified: dict | None = None) -> dict:
+    """What a calibrated twin adds to the prognosis: the life on the nominal rig, the ensemble's
+    life interval, the parameter table and the fit figure (copied into ``out``).
+
+    The ensemble is ``identified`` (the run at the posterior medians, as :func:`run_twin` prognosed
+    it: its :data:`~.attractors.FIGURES` and surface statistics) and ``settings.life_draws``
+    posterior draws, each from an initial state of its own; every member is weighted by how well its
+    surface statistics match ``measurement``'s (:func:`~.attractors.ensemble_prognosis`, on the
+    calibration's scales), and the interval is the weighted 5-95 %.
+    """
     import time
 
     from orchestrator.calibration.result import FIT_FIGURE
+
+    from .attractors import FIGURES
 
     warning = None
     if calibration.condition != condition:
@@ -336,16 +397,23 @@ def calibrated_prognosis(calibration, condition: str, settings: TwinSettings, ou
     # The nominal rig's run and the posterior draws' runs share one pool: they are the twin's costly
     # part. Each draw also starts from an initial state of its own (the seed's cam phase and lateral
     # offset): the rig's motion has coexisting attractors (at SS-M's true parameters the std of Fz
-    # differs by 34 % between initial states, in 10 s as in 30 s runs), and no calibration of
-    # statistics determines which one the rig's motion started into.
+    # differs by a factor of two between initial states, for as long as the runs last), which no
+    # calibration of parameters determines.
     t0 = time.monotonic()
-    draws = [(replace(settings, seed=settings.seed + 1 + i), applicable(d, calibration.condition, condition))
-             for i, d in enumerate(calibration.draws(settings.life_draws, seed=settings.seed))] if settings.life_draws else []
+    draws = posterior_jobs(calibration, condition, settings)
     nominal, *drawn = prognose_many(condition, [(settings, None)] + draws)
-    lives = np.array([r["min_life_s"] for r in drawn])
-    interval = {"q05_s": float(np.quantile(lives, 0.05)), "median_s": float(np.median(lives)),
-                "q95_s": float(np.quantile(lives, 0.95)), "draws": len(draws), "lives_s": lives.tolist(),
-                "label_by_truth": [r["label_by_truth"] for r in drawn]} if draws else None
+    interval = None
+    if draws:
+        members = ([identified] if identified else []) + [{k: r[k] for k in (*FIGURES, "surface_statistics")}
+                                                          for r in drawn]
+        ensemble = weigh_ensemble(calibration, condition, members, measurement)
+        life = ensemble["min_life_s"]
+        interval = {"q05_s": life["q05"], "median_s": life["median"], "q95_s": life["q95"], "draws": len(draws),
+                    "members": len(members), "lives_s": [m["min_life_s"] for m in members],
+                    "label_by_truth": [r["label_by_truth"] for r in drawn],
+                    "weighted": ensemble["weighted"], "weights": ensemble["weights"],
+                    "effective_members": ensemble["effective_members"], "distances": ensemble["distances"],
+                    "figures": {f: ensemble[f] for f in FIGURES}}
     cost = {"prognoses": 1 + len(draws), "wall_time_s": time.monotonic() - t0}
     fit = Path(settings.calibration) / FIT_FIGURE
     if fit.is_file():
@@ -366,7 +434,7 @@ def summary_lines(report: dict) -> list[str]:
     it means; the last line names the condition and the life."""
     from classifiers.labels import spelled_out
 
-    from .report import unknown_share
+    from .report import ensemble_words, unknown_share
 
     condition = report["condition"]
     share = unknown_share([w["label"] for w in report["classification"]["windows"]])
@@ -378,8 +446,8 @@ def summary_lines(report: dict) -> list[str]:
     if p["calibration"]:
         band = p["life_interval"]
         rig = [f"calibrated rig ({p['calibration']['directory']}): life {p['identified_life_hours']:.4g} h"
-               + (f", 5-95 % {band['q05_s'] / 3600:.4g} to {band['q95_s'] / 3600:.4g} h over {band['draws']} posterior "
-                  f"draws" if band else "") + f"; on the nominal rig {p['nominal_life_s'] / 3600:.4g} h"]
+               + (f", 5-95 % {band['q05_s'] / 3600:.4g} to {band['q95_s'] / 3600:.4g} h over {ensemble_words(band)}"
+                  if band else "") + f"; on the nominal rig {p['nominal_life_s'] / 3600:.4g} h"]
         if p["calibration"]["warning"]:
             rig.append(f"warning: {p['calibration']['warning']}")
     return rig + [f"{share}; posterior-weighted life {p['weighted_life_s'] / 3600:.4g} h, worst plausible "

@@ -103,32 +103,41 @@ def make_rig(case: str, seed: int, duration: float, folder: Path) -> bool:
 
 def prognose_case(case: str, folder: Path, calibration, args) -> dict:
     """One case's figures: the rig's true loads and life (from ``folder``'s rig files), the nominal
-    twin's and the twin's on the ``calibration``'s rig."""
+    twin's, and the calibrated twin's ensemble (the run at the posterior medians and ``args.members``
+    posterior draws, each from an initial state of its own) as the twin prognoses it: weighted by
+    the members' surface statistics against the rig's measurement, and alike."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     import pandas as pd
 
-    from orchestrator.twin.twin import TwinSettings, applicable, load_history
+    from orchestrator.twin.attractors import FIGURES, ensemble_prognosis
+    from orchestrator.twin.twin import (TwinSettings, applicable, load_history, posterior_jobs, prognose_many,
+                                        weigh_ensemble)
 
-    settings = TwinSettings(duration=args.duration)
+    settings = TwinSettings(duration=args.duration, life_draws=args.members, workers=args.workers)
     meas, true_loads = pd.read_csv(folder / "meas.csv"), pd.read_csv(folder / "loads.csv")
     speed = meas["rotary_speed"][meas["time"] >= settings.settle].mean()  # measured: what the asset's owner has
     nominal, nominal_record, _ = load_history(case, settings)
-    calibrated, record, _ = load_history(case, settings, overrides=applicable(calibration.values(),
-                                                                              calibration.condition, case))
+    jobs = [(settings, applicable(calibration.values(), calibration.condition, case))]
+    results = prognose_many(case, jobs + posterior_jobs(calibration, case, settings))
+    members = [{k: r[k] for k in (*FIGURES, "surface_statistics")} for r in results]
     truth = true_loads[true_loads["time"] >= settings.settle].reset_index(drop=True)
-    jobs = [(truth, float(speed)), (nominal, nominal_record["mean_rotary_speed"]),
-            (calibrated, record["mean_rotary_speed"])]
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as pool:
-        lives = list(pool.map(life_job, [j[0] for j in jobs], [j[1] for j in jobs], [settings] * len(jobs)))
+        lives = list(pool.map(life_job, [truth, nominal], [float(speed), nominal_record["mean_rotary_speed"]],
+                              [settings] * 2))
     keep = ("min_life_s", "min_life_hours", "equivalent_stress_Pa")
+    weighted = weigh_ensemble(calibration, case, members, meas)
     return {"case": case, "rig_duration": float(true_loads["time"].iloc[-1]), "duration": args.duration,
-            "calibrated_in": calibration.condition, "nominal_label": nominal_record["label_by_truth"],
-            "calibrated_label": record["label_by_truth"],
+            "members": args.members, "calibrated_in": calibration.condition,
+            "nominal_label": nominal_record["label_by_truth"], "calibrated_label": results[0]["label_by_truth"],
+            "member_labels": [r["label_by_truth"] for r in results],
             "truth": amplitudes(truth, 0.0), "nominal": amplitudes(nominal, 0.0),
-            "calibrated": amplitudes(calibrated, 0.0),
-            **{f"{w}_life": {k: lives[j][k] for k in keep} for j, w in enumerate(("truth", "nominal", "calibrated"))}}
+            "calibrated": {k: members[0][k] for k in CHANNELS},
+            **{f"{w}_life": {k: lives[j][k] for k in keep} for j, w in enumerate(("truth", "nominal"))},
+            "calibrated_life": {k: results[0][k] for k in keep},
+            "ensemble_members": [{k: m[k] for k in FIGURES} for m in members],
+            "weighted": weighted, "alike": ensemble_prognosis(members, None)}
 
 
 def main(argv=None) -> int:
@@ -147,7 +156,9 @@ def main(argv=None) -> int:
                     help="length of the twin's reconfigured runs [s] (default 10, the twin's own)")
     ap.add_argument("--oracle", action="store_true",
                     help="calibrate each rig from its true parameters (rig.json); else WORK/CASE/calibration/")
-    ap.add_argument("--workers", type=int, default=2, help="processes for the fatigue prognoses")
+    ap.add_argument("--members", type=int, default=7,
+                    help="posterior draws of the calibrated twin's ensemble, beside its run at the medians (default 7)")
+    ap.add_argument("--workers", type=int, default=2, help="processes for the runs and fatigue prognoses")
     args = ap.parse_args(argv)
     import json
 
@@ -172,7 +183,7 @@ def main(argv=None) -> int:
                        else read_calibration(folder / "calibration"))
         done = folder / f"figures_{how}.json"
         row = json.loads(done.read_text()) if done.exists() else None
-        if row is None or row["duration"] != args.duration:
+        if row is None or row["duration"] != args.duration or row.get("members") != args.members:
             row = prognose_case(case, folder, calibration, args)
             write_json(row, done)
         rows.append(row)
@@ -191,38 +202,66 @@ def _ratio(twin: float, truth: float) -> str:
     return f"{r:.3g}x" if np.isfinite(r) else "inf"
 
 
+def _figures(row: dict, which: str) -> dict:
+    """``which``'s value of each figure (Fz, Mz, bending std, equivalent stress, life), and its 5-95 %
+    interval for an ensemble."""
+    if which in ("weighted", "alike"):
+        e = row[which]
+        return {f: (e[k]["median"], e[k]["q05"], e[k]["q95"]) for f, k in
+                zip((*CHANNELS, "stress", "life"), (*CHANNELS, "equivalent_stress_Pa", "min_life_s"))}
+    life = row[f"{which}_life"]
+    return {**{ch: (row[which][ch], None, None) for ch in CHANNELS},
+            "stress": (life["equivalent_stress_Pa"], None, None), "life": (life["min_life_s"], None, None)}
+
+
 def print_table(rows: list, how: str) -> None:
     print(f"| emulated rig (unseen seed) | twin | axial force std | torque std | bending std | equivalent stress "
           f"on the critical plane | remaining life (twin / truth) |")
     print("|---|---|---|---|---|---|---|")
-    met = {"nominal": [], "calibrated": []}
+    kinds = ("nominal", "calibrated", "weighted", "alike")
+    met = {k: [] for k in kinds}
+    inside = {k: [] for k in ("weighted", "alike")}
     for row in rows:
         on = excited(row["truth"])
-        for which in ("nominal", "calibrated"):
-            cells = []
-            for ch in CHANNELS:
-                std = row["truth"][ch]
-                err = _error(row[which][ch], std)
-                if not on[ch]:
-                    cells.append(f"(not excited: {err})")
+        truth = _figures(row, "truth")
+        for which in kinds:
+            if which not in row:
+                continue
+            figs, cells = _figures(row, which), []
+            for f in (*CHANNELS, "stress", "life"):
+                value, lo, hi = figs[f]
+                true = truth[f][0]
+                cell = _ratio(value, true) if f == "life" else _error(value, true)
+                if lo is not None:
+                    hit = lo <= true <= hi
+                    cell += " (in 5-95 %)" if hit else " (truth outside 5-95 %)"
+                if f in CHANNELS and not on[f]:
+                    cells.append(f"(not excited: {cell})")
                     continue
-                cells.append(err)
-                met[which].append(abs(row[which][ch] / std - 1) <= 0.10)
-            stress = _error(row[f"{which}_life"]["equivalent_stress_Pa"], row["truth_life"]["equivalent_stress_Pa"])
-            life = row[f"{which}_life"]["min_life_s"] / row["truth_life"]["min_life_s"]
-            met[which] += [abs(row[f"{which}_life"]["equivalent_stress_Pa"] / row["truth_life"]["equivalent_stress_Pa"] - 1)
-                           <= 0.10, 0.5 <= life <= 2.0]
-            name = "nominal" if which == "nominal" else f"{how} ({row['calibrated_in']})"
-            print(f"| {row['case']} ({row['rig_duration']:g} s) | {name} | {' | '.join(cells)} | {stress} | "
-                  f"{_ratio(row[f'{which}_life']['min_life_s'], row['truth_life']['min_life_s'])} |")
+                cells.append(cell)
+                met[which].append(0.5 <= value / true <= 2.0 if f == "life" else abs(value / true - 1) <= 0.10)
+                if lo is not None:
+                    inside[which].append(hit)
+            name = {"nominal": "nominal", "calibrated": f"{how} ({row['calibrated_in']}), run at the medians",
+                    "weighted": f"{how}, {row['members'] + 1} runs weighted by the surface statistics "
+                                f"({row['weighted']['effective_members']:.1f} effective)",
+                    "alike": f"{how}, {row['members'] + 1} runs weighted alike"}[which]
+            print(f"| {row['case']} ({row['rig_duration']:g} s) | {name} | {' | '.join(cells)} |")
     print()
     for row in rows:
         print(f"{row['case']}: true life {row['truth_life']['min_life_hours']:.4g} h, equivalent stress "
               f"{row['truth_life']['equivalent_stress_Pa'] / 1e6:.4g} MPa; true std Fz {row['truth']['Fz']:.4g} N, "
               f"Mz {row['truth']['Mz']:.4g} N.m, bending {row['truth']['bending']:.4g} N.m")
+        if "ensemble_members" in row:
+            fz = [f"{m['Fz']:.3g}" for m in row["ensemble_members"]]
+            w = [f"{v:.2f}" for v in row["weighted"]["weights"]]
+            print(f"  members' Fz std [N] {', '.join(fz)}; weights {', '.join(w)}")
     for which, ok in met.items():
-        print(f"{which} twin: {sum(ok)} of {len(ok)} figures within target (10 % on amplitudes and stress, "
-              f"factor 2 on life)")
+        if ok:
+            extra = (f"; the truth inside the 5-95 % interval in {sum(inside[which])} of {len(inside[which])}"
+                     if which in inside else "")
+            print(f"{which} twin: {sum(ok)} of {len(ok)} figures within target (10 % on amplitudes and stress, "
+                  f"factor 2 on life){extra}")
 
 
 if __name__ == "__main__":
