@@ -38,7 +38,6 @@ sys.path[:0] = [str(ROOT)]
 
 def member(case: str, rig_dir: str, seed: int, duration: float) -> dict:
     """One initial state's run at the rig's true parameters: statistics, halves, loads, stress (a worker's job)."""
-
     from orchestrator.calibration.oracle import oracle_calibration
     from orchestrator.calibration.statistics import DrillstringStatistics
     from orchestrator.experiments.emulate import read_rig

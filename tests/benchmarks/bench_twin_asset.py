@@ -21,6 +21,13 @@ keeps both, with the rig's ``loads.csv`` and ``rig.json``). The condition is the
 class was identified right in the issue's table), so no classifier is trained. The rig's true loads
 are ``WORK/CASE/loads.csv``; its speed for the fatigue model is the measured one.
 
+The calibrated twin is judged three ways: its run at the posterior medians (one initial state), and
+its ensemble as ``drilltwin twin --life-draws`` prognoses it (that run and ``--members`` posterior
+draws, each from an initial state of its own): weighted by how well each member's surface
+statistics match the rig's measurement (:mod:`orchestrator.twin.attractors`), and weighted alike.
+An ensemble's figure is its weighted median; the table also says whether the truth lies inside its
+weighted 5-95 % interval.
+
 Errors are twin / truth - 1; the life ratio is twin / truth. A channel counts as excited when the
 nominal stress amplitude it causes in the string (std of 4 Fz / (pi d^2), 16 Mz / (pi d^3),
 32 M / (pi d^3) for the joint's string diameter d) is at least ``EXCITED`` of the largest of the

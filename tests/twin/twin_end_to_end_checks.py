@@ -244,6 +244,9 @@ def test_twin_on_a_calibrated_rig(trained, measurement, tmp_path, capsys):
     assert p["calibration"]["warning"] is None
     band = p["life_interval"]
     assert band["draws"] == 2 and 0 < band["q05_s"] <= band["median_s"] <= band["q95_s"] < np.inf
+    # the run at the medians and the two draws; 5 s runs are too short for the surface statistics that weigh them
+    assert band["members"] == 3 and not band["weighted"] and band["effective_members"] == pytest.approx(3)
+    assert p["identified_life_s"] == band["median_s"]
     assert 0 < p["nominal_life_s"] < np.inf and p["nominal_life_s"] != p["identified_life_s"]
     assert p["nominal_and_interval_cost"]["prognoses"] == 3
     names = {row["name"] for row in p["calibration"]["parameters"]}
