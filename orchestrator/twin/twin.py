@@ -397,8 +397,9 @@ def calibrated_prognosis(calibration, condition: str, settings: TwinSettings, ou
     # The nominal rig's run and the posterior draws' runs share one pool: they are the twin's costly
     # part. Each draw also starts from an initial state of its own (the seed's cam phase and lateral
     # offset): the rig's motion has coexisting attractors (at SS-M's true parameters the std of Fz
-    # differs by a factor of two between initial states, for as long as the runs last), which no
-    # calibration of parameters determines.
+    # ranges over 8.8-21 N in 16 initial states, for as long as the runs last), which no calibration
+    # of parameters determines, but the surface statistics tell apart (the current's log std
+    # correlates with it at r = 0.99, tests/benchmarks/bench_attractors.py): the weights choose.
     t0 = time.monotonic()
     draws = posterior_jobs(calibration, condition, settings)
     nominal, *drawn = prognose_many(condition, [(settings, None)] + draws)
