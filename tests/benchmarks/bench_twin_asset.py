@@ -222,8 +222,8 @@ def _figures(row: dict, which: str) -> dict:
 
 
 def print_table(rows: list, how: str) -> None:
-    print(f"| emulated rig (unseen seed) | twin | axial force std | torque std | bending std | equivalent stress "
-          f"on the critical plane | remaining life (twin / truth) |")
+    print("| emulated rig (unseen seed) | twin | axial force std | torque std | bending std | equivalent stress "
+          "on the critical plane | remaining life (twin / truth) |")
     print("|---|---|---|---|---|---|---|")
     kinds = ("nominal", "calibrated", "weighted", "alike")
     met = {k: [] for k in kinds}
