@@ -6,7 +6,8 @@ every parameter the emulator shifts, the cam step, the segment count) at the rig
 with a small posterior spread. The twin run on it measures what the twin's machinery and its model
 form allow: the ceiling for any calibration. The scenario's draws of the initial state
 (:data:`INITIAL_STATE`) are not estimated: statistics of a long record do not determine where it
-started, so the twin's run is another realisation of the rig's motion, as a calibrated one would be.
+started, though they do tell which attractor it settled on, so the twin weights its ensemble of
+initial states by them (:mod:`orchestrator.twin.attractors`), as for a calibrated rig.
 """
 
 from __future__ import annotations
