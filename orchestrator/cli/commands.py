@@ -147,7 +147,8 @@ def _twin(args) -> int:
     settings = TwinSettings(window_s=args.window, hop_s=args.hop, duration=args.sim_duration, seed=args.seed,
                             geometry=args.geometry, material=args.material, calibration=args.calibration,
                             calibrate=args.calibrate, budget=args.budget,
-                            life_draws=args.life_draws, workers=args.workers)
+                            workers=args.workers,
+                            **({} if args.life_draws is None else {"life_draws": args.life_draws}))
     if args.follow:
         on_drift = None
         if args.recalibrate:
@@ -376,10 +377,11 @@ def register(subparsers) -> None:
     t.add_argument("--calibrate", action="store_true",
                    help="calibrate the rig on the measurement first (as `drilltwin calibrate` does, into "
                         "DIR/calibration) and prognose the calibrated rig; about 10 CPU-minutes for 30 s of data")
-    t.add_argument("--life-draws", type=int, default=8, metavar="K",
+    t.add_argument("--life-draws", type=int, default=None, metavar="K",
                    help="with --calibration: posterior parameter sets propagated into the 5-95 %% life interval, "
-                        "each one reconfigured run from an initial state of its own and one fatigue prognosis "
-                        "(default 8; 0: no interval)")
+                        "each one reconfigured run from an initial state of its own and one fatigue prognosis, "
+                        "weighted by how well its surface statistics match the measurement's "
+                        "(default 15: with fewer the rig's attractor may be missing; 0: no interval)")
     t.add_argument("--workers", type=int, default=None,
                    help="with --calibration: local processes for the nominal run and the draws (default: one per core)")
     t.add_argument("--max-idle", type=float, default=None, help="with --follow: stop after this many seconds without new rows")

@@ -58,7 +58,7 @@ class TwinSettings:
     calibration: str | None = None   # calibration directory: prognose the calibrated rig
     calibrate: bool = False       # calibrate the rig on the measurement first (into the report's calibration/)
     budget: int | None = None     # co-simulations of that calibration (default: calibrate's)
-    life_draws: int = 8           # posterior parameter sets propagated into the life interval (0: none)
+    life_draws: int = 15          # posterior parameter sets in the weighted ensemble (0: none); fewer may miss the rig's attractor
     workers: int | None = None    # local processes for the life interval (default: one per core)
 
     def __post_init__(self):
