@@ -136,9 +136,12 @@ def test_the_last_line_gives_the_condition_and_the_life():
     calibrated = _report()
     calibrated["prognosis"].update(
         calibration={"directory": "cal", "warning": None}, nominal_life_s=3600 * 2.0e33,
-        life_interval={"q05_s": 3600 * 5.0e34, "q95_s": 3600 * 4.0e35, "draws": 8})
+        life_interval={"q05_s": 3600 * 5.0e34, "q95_s": 3600 * 4.0e35, "draws": 8, "members": 9, "weighted": True,
+                       "effective_members": 3.2})
     lines = summary_lines(calibrated)
-    assert lines[0] == ("calibrated rig (cal): life 1.074e+35 h, 5-95 % 5e+34 to 4e+35 h over 8 posterior draws; "
+    assert lines[0] == ("calibrated rig (cal): life 1.074e+35 h, 5-95 % 5e+34 to 4e+35 h over 9 runs of the calibrated "
+                        "rig (8 posterior draws, each from an initial state of its own, and the posterior medians), "
+                        "weighted by how well their surface statistics match the measurement's, 3.2 effective; "
                         "on the nominal rig 2e+33 h")
     assert lines[-1].startswith("condition BB-M: bit bounce, medium")
 
