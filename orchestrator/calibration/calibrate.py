@@ -206,7 +206,7 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
         surrogate.fit(u, y_all, w)
         sigma = np.sqrt(scale**2 + surrogate.residual_**2)
         sigma = sigma * misfit(surrogate, y_obs, sigma, draws)
-        draws, info = sample_posterior(surrogate, y_obs, sigma, len(names), seed + r,
+        draws, info = sample_posterior(surrogate, y_obs, sigma, seed + r,
                                        start=None if r == 0 else draws[:200])
         sampler.append({**info, "degree": surrogate.degree_})
         if r == ROUNDS:

@@ -55,8 +55,8 @@ class Surrogate:
         w = np.ones(len(u)) if weights is None else np.asarray(weights, float)
         n_eff = w.sum() ** 2 / np.sum(w**2)
         self.dim_ = u.shape[1]
-        cols = range(self.dim_) if self.quadratic is None else self.quadratic
-        pairs = np.array([(a, b) for k, a in enumerate(cols) for b in list(cols)[k:]], int).reshape(-1, 2)
+        cols = list(range(self.dim_) if self.quadratic is None else self.quadratic)
+        pairs = np.array([(a, b) for k, a in enumerate(cols) for b in cols[k:]], int).reshape(-1, 2)
         self.degree_ = 2 if len(pairs) and n_eff >= 2 * (1 + self.dim_ + len(pairs)) else 1
         self.pairs_ = pairs if self.degree_ == 2 else pairs[:0]
         x = self._features(u)
@@ -84,12 +84,12 @@ def log_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray)
     return f
 
 
-def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray, dim: int, seed: int,
+def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray, seed: int,
                      start: np.ndarray | None = None, steps: int = 6000, keep: int = 2000) -> tuple[np.ndarray, dict]:
-    """``keep`` draws of the posterior in ``[0, 1]^dim`` (emcee, burn-in of a third of ``steps``
-    dropped) and the sampler's diagnostics: ``walkers``, ``steps``, the mean ``acceptance``
-    fraction and the largest integrated ``autocorrelation`` time over the parameters [steps]
-    (emcee's estimate on the kept part of the chain, which should be many of them long).
+    """``keep`` draws of the posterior in ``[0, 1]^d``, ``d`` the surrogate's columns (emcee, burn-in
+    of a third of ``steps`` dropped), and the sampler's diagnostics: ``walkers``, ``steps``, the mean
+    ``acceptance`` fraction and the largest integrated ``autocorrelation`` time over the parameters
+    [steps] (emcee's estimate on the kept part of the chain, which should be many of them long).
 
     The default ``steps`` is for twenty-odd parameters against the prior's walls: there the stretch
     move accepts about a tenth of its proposals and the autocorrelation time is some 400 steps
@@ -98,6 +98,7 @@ def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarr
     import emcee
 
     rng = np.random.default_rng(seed)
+    dim = surrogate.dim_
     walkers = max(4 * dim, 24)  # emcee's stretch move needs more than 2 * dim walkers
     logp = log_posterior(surrogate, observed, sigma)
     # Start the walkers at the best of a space-filling cloud, spread a little around it.

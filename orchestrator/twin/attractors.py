@@ -123,13 +123,13 @@ def ensemble_prognosis(members: list, observed: dict | None, scale: dict | None 
     weighted = observed is not None and all(s is not None for s in stats)
     distances = None
     if weighted:
-        names = [s.name for s in STATISTICS if s.name in observed]
+        table = tuple(s for s in STATISTICS if s.name in observed)
+        names = [s.name for s in table]
         y = np.array([[s[k] for k in names] for s in stats])
         obs = np.array([observed[k] for k in names])
         if scale is None:
-            table = [s for s in STATISTICS if s.name in observed]
             spread = y.std(axis=0, ddof=1) if n > 1 else np.zeros(len(names))
-            sigma = scales(tuple(table), spread, np.median(y, axis=0))
+            sigma = scales(table, spread, np.median(y, axis=0))
         else:
             sigma = np.array([scale[k] for k in names])
         w = member_weights(y, obs, sigma)

@@ -117,7 +117,7 @@ def load_history(condition: str, settings: TwinSettings, progress=None,
     path = db / f"{condition}_{key}.parquet"
     if path.exists():
         record = json.loads(path.with_suffix(".json").read_text())
-        if "surface_statistics" in record:  # a history kept before they were: run again
+        if "surface_statistics" in record:  # one kept without them is run again below
             return read_table(path), record, True
     run = run_scenario(scenario, settings.seed, settings.duration, overrides=overrides, system=system, progress=progress)
     loads = run.loads[run.loads[TIME.name] >= settings.settle].reset_index(drop=True)
