@@ -1,7 +1,7 @@
 """Fatigue life curves: Woehler (S-N) tables, Basquin laws and Manson-Coffin strain-life curves.
 
 Every curve is held in one form, a piecewise-linear relation between log(amplitude) and log(N),
-so that the damage kernel of :mod:`fatigue.critical_plane` evaluates any of them the same way:
+so that the damage kernel (:func:`fatigue.criterion.cycles_to_failure`) evaluates any of them the same way:
 
 * a table is interpolated log-log between its points, as Code_Aster DEFI_MATERIAU/FATIGUE/WOHLER
   with a log-log interpolated function (R7.04.04 section 4); below its lowest amplitude the life
@@ -221,7 +221,7 @@ class LifeCurve:
         """Smallest exponent m of the damage law 1/N ~ s**m over the curve's segments.
 
         With m >= 1, 1/N(s) <= (1/N(s_b)) (s / s_b)**m below any s_b: what the damage bounds
-        of :mod:`fatigue.prognosis` and :mod:`fatigue.critical_plane` rest on.
+        of :mod:`fatigue.prognosis` and :mod:`fatigue.plane_bounds` rest on.
         """
         log_s, log_n, below, above, infinite = self.arrays()
         slopes = [above] + ([] if infinite else [below]) + list(np.diff(log_n) / np.diff(log_s))

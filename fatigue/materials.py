@@ -22,7 +22,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from fatigue.critical_plane import Criterion
+from fatigue.criterion import Criterion
 from fatigue.curves import LifeCurve
 from fatigue.fe import Elasticity
 from fmus.errors import InputError

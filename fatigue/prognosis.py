@@ -35,8 +35,8 @@ from numba import get_num_threads, njit, prange
 from tqdm import tqdm
 
 from fatigue._minmax import fmax, fmin
-from fatigue.critical_plane import (Criterion, PlaneSearch, damage_law, equivalent_amplitude,
-                                     half_range_reaching)
+from fatigue.critical_plane import PlaneSearch
+from fatigue.criterion import Criterion, damage_law, equivalent_amplitude, half_range_reaching
 from fatigue.curves import LifeCurve
 from fatigue.fe import InfluenceModel
 from fatigue.loads import DEFAULT_ROTARY_SPEED, validate_history

@@ -2,21 +2,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from fatigue.critical_plane import (
-    Criterion,
-    PlaneSearch,
-    _as_history,
-    _bound_inputs,
-    _coarse_bounds,
-    _hydrostatic_and_tolerance,
-    _plane_damage,
-    damage_law,
-    equivalent_amplitude,
-    half_range_reaching,
-    hemisphere_grid,
-    plane_basis,
-    plane_operators,
-)
+from fatigue.critical_plane import PlaneSearch, _as_history, _hydrostatic_and_tolerance, _plane_damage
+from fatigue.criterion import Criterion, damage_law, equivalent_amplitude, half_range_reaching
+from fatigue.plane_bounds import bound_inputs_of, coarse_bounds
+from fatigue.planes import hemisphere_grid, plane_basis, plane_operators
 from fatigue.curves import LifeCurve
 from fatigue.options import CriterionKind
 from fmus.errors import InputError
@@ -288,12 +277,12 @@ def test_plane_bounds_dominate_the_damage_and_skipped_grid_planes_cannot_be_chos
     search = PlaneSearch(Criterion(name, a, 1.2, projection, **extra), curves[curve])
     sig = _as_history(joint_like_history(rng))
     hydro, eps = _hydrostatic_and_tolerance(sig)
-    inputs = _bound_inputs(sig, hydro, eps)
+    inputs = bound_inputs_of(sig, hydro, eps)
     ops = search.grid_ops
     full = search._evaluate(sig, hydro, eps, ops, inputs)
     damage = full[0]
     assert np.count_nonzero(damage) > 20
-    coarse = _coarse_bounds(ops, eps, sig.shape[1], search._law, search._curve_arrays, inputs)
+    coarse = coarse_bounds(ops, eps, sig.shape[1], search._law, search._curve_arrays, inputs)
     assert np.all(coarse >= damage)
     # the finer bound from each plane's exact shear box: a plane is never given up at its own damage
     work, iwork = np.empty((9, sig.shape[1] + 2)), np.empty((5, sig.shape[1] + 2), dtype=np.int64)
