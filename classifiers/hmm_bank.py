@@ -1,10 +1,10 @@
 """The HMM bank: one Gaussian-mixture HMM per vibration condition (paper Section VI).
 
-Each class model is a :class:`hmmlearn.hmm.GMMHMM` trained by EM on the frame-feature sequences
-(:mod:`classifiers.features`) of that class's training runs.  A window is given to the class whose
-model scores the highest average log-likelihood per frame (the paper's rule, Table 2); on top of
-the paper, the bank gives calibrated posteriors and answers ``UNKNOWN`` for a window that is out of
-distribution.
+Each class model is a :class:`hmmlearn.hmm.GMMHMM` (:mod:`classifiers.gmmhmm`) trained by EM on the
+frame-feature sequences (:mod:`classifiers.features`) of that class's training runs.  A window is
+given to the class whose model scores the highest average log-likelihood per frame (the paper's
+rule, Table 2); on top of the paper, the bank gives calibrated posteriors and answers ``UNKNOWN``
+for a window that is out of distribution.
 
 Training, in order:
 
@@ -29,10 +29,10 @@ features (:mod:`classifiers.features`) put their noise floors at the envelope's 
 
 A measurement may lack a channel, or hold one stuck or dropped: such a window is classified on the
 other channels by marginalisation (each state's Gaussian emissions lose the channel's dimensions,
-:func:`marginal_arrays`), with the temperature, floor and thresholds cross-fitted for that channel
-subset in step 4, so its posteriors carry the confidence of a model without the channel.  A
-measurement whose estimated noise or sample rate lies outside the envelope is ``UNKNOWN``, the
-channel and the figure named.
+:func:`classifiers.gmmhmm.marginal_arrays`), with the temperature, floor and thresholds cross-fitted
+for that channel subset in step 4, so its posteriors carry the confidence of a model without the
+channel.  A measurement whose estimated noise or sample rate lies outside the envelope is
+``UNKNOWN``, the channel and the figure named.
 """
 
 from __future__ import annotations
@@ -41,34 +41,32 @@ import logging
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 import pandas as pd
-from hmmlearn.base import BaseHMM
 from hmmlearn.hmm import GMMHMM
-from sklearn.cluster import KMeans
 from sklearn.exceptions import NotFittedError
-from sklearn.utils import check_random_state
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from fmus.errors import InputError
 
 from classifiers import DEFAULT_WINDOW_S, calibration
-from classifiers.bank_state import CHANNEL_SUBSETS, HMM_ARRAYS, FittedBank, SubsetCalibration
+from classifiers.bank_state import CHANNEL_SUBSETS, FittedBank, SubsetCalibration
 from classifiers.baseline import baseline_proba, fit_baseline, window_summary
+from classifiers.classification import Classification, Windows
 from classifiers.envelope import DAQEnvelope, load_envelope
-from classifiers.features import (FEATURE_CHANNEL, FEATURE_NAMES, FrameSettings, NoiseFloor, frame_features, noise_rms,
+from classifiers.features import (FEATURE_NAMES, FrameSettings, NoiseFloor, frame_features, noise_rms,
                                   window_starts)
+from classifiers.gmmhmm import average_log_likelihood, build_gmmhmm, fit_class, kept_features, marginal_arrays
 from classifiers.labels import CLASSES, UNKNOWN, check_label
 from classifiers.measurements import CHANNELS, UNITS, check_measurements, sample_rate
 from classifiers.model_files import load_bank, save_bank
 from classifiers.sanity import SensorLimits, window_statistics
-from classifiers.timeline import Segment, condition_timeline
-
+from classifiers.timeline import condition_timeline
 
 class TooShort(InputError):
     """A measurement shorter than one window: a complete file is refused, a growing one waited for."""
@@ -98,207 +96,9 @@ QUIET_QUANTILE = 0.1
 RATE_TOLERANCE = 0.01
 
 
-def _kept_features(absent: tuple[str, ...]) -> np.ndarray:
-    """Features left when the ``absent`` channels are marginalised out, boolean shape (n_features,)."""
-    return ~np.isin(FEATURE_CHANNEL, [CHANNELS.index(c) for c in absent])
-
-
-def _log_sum_exp(a: np.ndarray, axis: int) -> np.ndarray:
-    """``logsumexp(a, axis)`` keeping the axis, in numpy (scipy's logsumexp costs ~0.3 ms a call)."""
-    peak = a.max(axis=axis, keepdims=True)
-    peak = np.where(np.isfinite(peak), peak, 0.0)
-    with np.errstate(under="ignore", divide="ignore"):
-        return np.log(np.exp(a - peak).sum(axis=axis, keepdims=True)) + peak
-
-
-def _log_normalise(a: np.ndarray, axis: int) -> np.ndarray:
-    """``a - logsumexp(a, axis)``."""
-    return a - _log_sum_exp(a, axis)
-
-
-class BankGMMHMM(GMMHMM):
-    """hmmlearn's GMMHMM with its diagonal-covariance emission terms vectorised over states.
-
-    Same model, same EM and the same numbers to rounding (``tests/classifiers`` compares them);
-    hmmlearn loops over states and calls scipy's ``logsumexp`` about ten times per sequence and
-    EM iteration, which was 60-85 % of the training time on 80-frame windows (measured with
-    cProfile).  Other covariance types use hmmlearn's code unchanged.
-
-    The initialisation is GMMHMM's k-means start with every random draw from ``random_state``:
-    hmmlearn draws the means of a state whose k-means cluster holds fewer frames than ``n_mix``
-    from numpy's global generator, so training depended on whatever had used it before.
-
-    The methods overridden are hmmlearn's hooks for its model classes (``BaseHMM``), underscored
-    and not covered by its deprecation policy: pyproject.toml bounds hmmlearn to the tested
-    releases and ``tests/test_dependency_range.py`` names the mismatch.
-    """
-
-    def _init(self, X, lengths=None):
-        BaseHMM._init(self, X, lengths)  # start probabilities and transitions, from random_state
-        self._init_covar_priors()
-        self._fix_priors_shape()
-        rng = check_random_state(self.random_state)
-        n_states, n_mix, n_features = self.n_components, self.n_mix, self.n_features
-        data_cov = np.atleast_2d(np.cov(X.T)) + self.min_covar * np.eye(n_features)
-        states = KMeans(n_clusters=n_states, random_state=self.random_state, n_init=10)
-        state_of_frame = states.fit_predict(X)
-        centre = states.cluster_centers_.mean(axis=0)
-        means = np.empty((n_states, n_mix, n_features))
-        for s in range(n_states):
-            members = X[state_of_frame == s]
-            if len(members) >= n_mix:
-                mixture = KMeans(n_clusters=n_mix, random_state=self.random_state, n_init=10).fit(members)
-                means[s] = mixture.cluster_centers_
-            else:
-                means[s] = rng.multivariate_normal(centre, data_cov, size=n_mix)
-        if self._needs_init("w", "weights_"):
-            self.weights_ = np.full((n_states, n_mix), 1.0 / n_mix)
-        if self._needs_init("m", "means_"):
-            self.means_ = means
-        if self._needs_init("c", "covars_"):
-            # every component starts at the covariance of all the frames (its diagonal, its mean)
-            start = {"tied": (data_cov, (n_states, n_features, n_features)),
-                     "full": (data_cov, (n_states, n_mix, n_features, n_features)),
-                     "diag": (np.diag(data_cov), (n_states, n_mix, n_features)),
-                     "spherical": (data_cov.mean(), (n_states, n_mix))}
-            value, shape = start[self.covariance_type]
-            self.covars_ = np.broadcast_to(value, shape).copy()
-
-    def _log_weighted_densities(self, X: np.ndarray) -> np.ndarray:
-        # (n_samples, n_states, n_mix): log w_sm + log N(x | mu_sm, diag(var_sm))
-        var = np.maximum(self.covars_, np.finfo(float).tiny)
-        precision = 1.0 / var
-        n_features = X.shape[1]
-        constant = -0.5 * (n_features * np.log(2 * np.pi) + np.log(var).sum(axis=-1)
-                           + (self.means_ ** 2 * precision).sum(axis=-1))
-        quadratic = (np.einsum("tf,smf->tsm", X ** 2, precision)
-                     - 2.0 * np.einsum("tf,smf->tsm", X, self.means_ * precision))
-        with np.errstate(divide="ignore"):
-            return constant - 0.5 * quadratic + np.log(self.weights_)
-
-    def _compute_log_likelihood(self, X):
-        if self.covariance_type != "diag":
-            return super()._compute_log_likelihood(X)
-        # Directly, not as log_dens - _log_normalise(log_dens): a mixture component whose weight EM
-        # drove to 0 has log density -inf, and -inf - -inf is the NaN that ended such restarts.
-        return _log_sum_exp(self._log_weighted_densities(X), axis=2)[:, :, 0]
-
-    def _compute_posteriors_log(self, fwdlattice, bwdlattice):
-        with np.errstate(under="ignore"):
-            return np.exp(_log_normalise(fwdlattice + bwdlattice, axis=1))
-
-    def _accumulate_sufficient_statistics(self, stats, X, lattice, post_comp, fwdlattice, bwdlattice):
-        if self.covariance_type != "diag":
-            return super()._accumulate_sufficient_statistics(stats, X, lattice, post_comp, fwdlattice, bwdlattice)
-        # the transition statistics of BaseHMM, then GMMHMM's mixture statistics for all states at once
-        BaseHMM._accumulate_sufficient_statistics(self, stats, X, lattice, post_comp, fwdlattice, bwdlattice)
-        with np.errstate(under="ignore"):
-            post_mix = np.exp(_log_normalise(self._log_weighted_densities(X), axis=2))
-            post_comp_mix = post_comp[:, :, None] * post_mix
-        stats["post_mix_sum"] += post_comp_mix.sum(axis=0)
-        stats["post_sum"] += post_comp.sum(axis=0)
-        if "m" in self.params:
-            stats["m_n"] += np.einsum("ijk,il->jkl", post_comp_mix, X)
-        if "c" in self.params:
-            centered2 = np.square(X[:, None, None, :] - self.means_)
-            stats["c_n"] += np.einsum("ijk,ijkl->jkl", post_comp_mix, centered2)
-
-
-def floor_covariances(covars: np.ndarray, covariance_type: str, floor: float) -> np.ndarray:
-    """Covariances with every variance (eigenvalue for full/tied) at least ``floor``.
-
-    Parameters
-    ----------
-    covars : numpy.ndarray
-        hmmlearn GMMHMM ``covars_`` in its native shape: (n_states, n_mix) spherical,
-        (n_states, n_mix, n_features) diag, (n_states, n_mix, n_features, n_features) full,
-        (n_states, n_features, n_features) tied.
-    covariance_type : str
-    floor : float
-        Smallest variance, in scaled feature units squared.
-    """
-    covars = np.asarray(covars, dtype=float)
-    if covariance_type in ("spherical", "diag"):
-        return np.maximum(covars, floor)
-    values, vectors = np.linalg.eigh(covars)
-    values = np.maximum(values, floor)
-    return np.einsum("...ij,...j,...kj->...ik", vectors, values, vectors)
-
-
 def _cap_blas_threads() -> None:
     # Worker initialiser: one BLAS thread per process, the processes give the parallelism.
     threadpool_limits(1)
-
-
-#: Smallest mixture weight kept after fitting.
-MIN_MIX_WEIGHT = 1e-10
-
-
-@dataclass(frozen=True)
-class _ClassFit:
-    arrays: dict[str, np.ndarray]
-    history: np.ndarray
-    converged: bool
-    failed_restarts: list[str]
-
-
-def covariance_prior(covariance_type: str, floor: float, n_features: int, n_mix: int) -> dict:
-    """GMMHMM prior arguments that keep every M-step covariance away from zero.
-
-    hmmlearn's default priors give the plain ML update ``S / N``, which is 0/0 for a mixture
-    component that loses all its frames and collapses onto a point for discrete-valued features
-    (quantised signals).  These priors turn the update into ``(S + floor) / (N + 2)`` (diag,
-    spherical) or ``(S + floor I) / (N + 1)`` (full, tied): the ML value for well-populated
-    components, a positive variance for empty ones.
-    """
-    if covariance_type in ("diag", "spherical"):
-        # c_d = N + 1 + 2 (alpha + 1), c_n = S + 2 beta  (hmmlearn GMMHMM._do_mstep)
-        return {"covars_prior": -0.5, "covars_weight": floor / 2}
-    psi = floor * np.eye(n_features)
-    if covariance_type == "full":
-        # c_d = N + 1 + nu + n_features + 1
-        return {"covars_prior": psi, "covars_weight": -(n_features + 1.0)}
-    # tied: c_d = N + n_mix + nu + n_features + 1
-    return {"covars_prior": psi, "covars_weight": -(n_mix + n_features + 0.0)}
-
-
-def _fit_class(X: np.ndarray, lengths: list[int], sizes: dict, seeds: list[int]) -> _ClassFit | None:
-    """EM restarts for one class; keep the best after flooring covariances.
-
-    A restart that fails numerically (non-finite parameters or likelihood) is dropped and named
-    in ``failed_restarts``; ``None`` if every restart failed.
-    """
-    # With the covariance prior EM maximises the posterior, so the monitored likelihood may dip by
-    # a hair near convergence; hmmlearn logs every dip as "not converging".  The curve is kept.
-    logging.getLogger("hmmlearn.base").setLevel(logging.ERROR)
-    best, failed = None, []
-    prior = covariance_prior(sizes["covariance_type"], sizes["covariance_floor"], X.shape[1], sizes["n_mix"])
-    for seed in seeds:
-        model = BankGMMHMM(
-            n_components=sizes["n_states"], n_mix=sizes["n_mix"], covariance_type=sizes["covariance_type"],
-            n_iter=sizes["n_iter"], tol=sizes["tol"], random_state=seed, **prior,
-        )
-        try:
-            with threadpool_limits(1), np.errstate(all="ignore"):
-                model.fit(X, lengths)
-                model.covars_ = floor_covariances(model.covars_, sizes["covariance_type"], sizes["covariance_floor"])
-                # A component EM emptied has weight 0 and log 0 at every scoring: give it a trace.
-                weights = np.maximum(model.weights_, MIN_MIX_WEIGHT)
-                model.weights_ = weights / weights.sum(axis=1, keepdims=True)
-                score = model.score(X, lengths)
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            failed.append(f"seed {seed}: {exc}")
-            continue
-        if not np.isfinite(score):
-            failed.append(f"seed {seed}: log-likelihood {score}")
-            continue
-        if best is None or score > best[0]:
-            best = (score, model)
-    if best is None:
-        return None
-    model = best[1]
-    arrays = {name: np.asarray(getattr(model, name + "_"), dtype=float) for name in HMM_ARRAYS}
-    return _ClassFit(arrays, np.asarray(model.monitor_.history, dtype=float), bool(model.monitor_.converged), failed)
 
 
 @dataclass(frozen=True)
@@ -322,140 +122,6 @@ def _prepare_run(table: pd.DataFrame, name: str, copy_rngs: list, envelope: DAQE
         slices = [slice(s * n, (s + window_frames) * n) for s in window_starts(len(frames), window_frames, hop_frames)]
         out.append(_Prepared(noise, noise_rms(recorded, QUIET_QUANTILE), frames, window_statistics(recorded, slices)))
     return out
-
-
-def build_gmmhmm(arrays: dict[str, np.ndarray], covariance_type: str) -> GMMHMM:
-    """A scoring-ready GMMHMM from its fitted arrays (no EM, no initialisation)."""
-    n_states, n_mix, n_features = arrays["means"].shape
-    model = BankGMMHMM(n_components=n_states, n_mix=n_mix, covariance_type=covariance_type, init_params="", params="")
-    model.n_features = n_features
-    for name in HMM_ARRAYS:
-        setattr(model, name + "_", np.array(arrays[name], dtype=float))
-    model._check()
-    return model
-
-
-def marginal_arrays(arrays: dict[str, np.ndarray], covariance_type: str, keep: np.ndarray) -> dict[str, np.ndarray]:
-    """Fitted arrays of the model of the features ``keep`` (boolean, shape (n_features,)) alone.
-
-    The marginal of a Gaussian over some of its dimensions is the Gaussian of those dimensions'
-    means and covariance block, so every state's emission mixture loses the absent dimensions and
-    nothing else; transitions and mixture weights stay.
-    """
-    out = dict(arrays)
-    out["means"] = arrays["means"][..., keep]
-    covars = arrays["covars"]
-    if covariance_type == "diag":
-        out["covars"] = covars[..., keep]
-    elif covariance_type in ("full", "tied"):
-        out["covars"] = covars[..., keep, :][..., keep]
-    return out
-
-
-def _average_log_likelihood(models: list[GMMHMM], scaled: np.ndarray, starts: np.ndarray, window_frames: int) -> np.ndarray:
-    """Average log-likelihood per frame (nats), shape (n_windows, n_models), of windows of scaled frames."""
-    out = np.empty((len(starts), len(models)))
-    with threadpool_limits(1):
-        for i, s in enumerate(starts):
-            window = scaled[s : s + window_frames]
-            for j, model in enumerate(models):
-                out[i, j] = model.score(window) / window_frames
-    return out
-
-
-@dataclass
-class Classification:
-    """Result of classifying a recording window by window.
-
-    Attributes
-    ----------
-    classes : tuple of str
-        Column order of ``avg_ll`` and ``posterior``.
-    start_s, end_s : numpy.ndarray, shape (n_windows,)
-        Window bounds in s (recording time).
-    labels : list of str
-        Answer per window: a class or ``UNKNOWN``.
-    best : list of str
-        Highest-likelihood class per window, also for rejected windows.
-    avg_ll : numpy.ndarray, shape (n_windows, n_classes)
-        Average log-likelihood per frame under each class model (nats).
-    posterior : numpy.ndarray, shape (n_windows, n_classes)
-        Calibrated class probabilities (they describe the trained classes only).
-    reasons : list of str
-        Why a window was rejected, or on which channels it was classified when one was missing
-        or dead (``''`` if neither).
-    timeline : list of Segment
-        Smoothed conditions over time.
-    channels : list of tuple of str
-        Channels each window was classified on (all of them unless one was missing or dead).
-    acquisition : list of dict
-        Per channel, what the measurement's chain did as estimated from it (``channel``,
-        ``noise_rms``, ``offset``, ``clipped_share``, ``unit``) and, when outside the bank's DAQ
-        envelope, ``outside``: by how much.
-    sample_rate_hz : float
-        The measurement's sample rate.
-    """
-
-    classes: tuple[str, ...]
-    start_s: np.ndarray
-    end_s: np.ndarray
-    labels: list[str]
-    best: list[str]
-    avg_ll: np.ndarray
-    posterior: np.ndarray
-    reasons: list[str]
-    timeline: list[Segment] = field(default_factory=list)
-    channels: list[tuple[str, ...]] = field(default_factory=list)
-    acquisition: list[dict] = field(default_factory=list)
-    sample_rate_hz: float = float("nan")
-
-    def to_frame(self) -> pd.DataFrame:
-        """One row per window: bounds, label, reason, then ``ll.CLASS`` and ``p.CLASS`` columns."""
-        table = pd.DataFrame({"start_s": self.start_s, "end_s": self.end_s, "label": self.labels,
-                              "best": self.best, "reason": self.reasons})
-        for j, c in enumerate(self.classes):
-            table[f"ll.{c}"] = self.avg_ll[:, j]
-        for j, c in enumerate(self.classes):
-            table[f"p.{c}"] = self.posterior[:, j]
-        return table
-
-    def to_dict(self) -> dict:
-        """JSON-ready form: windows and timeline."""
-        windows = [
-            {
-                "start_s": float(self.start_s[i]), "end_s": float(self.end_s[i]), "label": self.labels[i],
-                "best": self.best[i], "reason": self.reasons[i], "channels": list(self.channels[i]),
-                "avg_log_likelihood": {c: float(self.avg_ll[i, j]) for j, c in enumerate(self.classes)},
-                "posterior": {c: float(self.posterior[i, j]) for j, c in enumerate(self.classes)},
-            }
-            for i in range(len(self.labels))
-        ]
-        timeline = [{"start_s": s.start_s, "end_s": s.end_s, "label": s.label} for s in self.timeline]
-        return {"classes": list(self.classes), "sample_rate_hz": self.sample_rate_hz, "acquisition": self.acquisition,
-                "windows": windows, "timeline": timeline}
-
-
-@dataclass(frozen=True)
-class _Windows:
-    """Windows of one recording: scaled frames and where each window lies."""
-
-    frames: np.ndarray  # scaled frame features, shape (n_frames, n_features)
-    starts: np.ndarray  # first frame of each window, shape (n_windows,)
-    window_frames: int
-    samples_per_frame: int
-    t0: float
-    fs: float
-
-    def sample_slices(self) -> list[slice]:
-        n = self.samples_per_frame
-        return [slice(s * n, (s + self.window_frames) * n) for s in self.starts]
-
-    def start_s(self) -> np.ndarray:
-        return self.t0 + self.starts * self.samples_per_frame / self.fs
-
-    def window(self, i: int) -> np.ndarray:
-        s = self.starts[i]
-        return self.frames[s : s + self.window_frames]
 
 
 class _Fitted:
@@ -678,12 +344,12 @@ class HMMBank:
         for k in range(n_folds):
             mean, scale = scalers[k]
             for absent in CHANNEL_SUBSETS:
-                keep = _kept_features(absent)
+                keep = kept_features(absent)
                 models = [build_gmmhmm(marginal_arrays(fitted[(k, c)].arrays, self.covariance_type, keep),
                                        self.covariance_type) for c in classes]
                 for i in np.flatnonzero(folds == k):
                     scaled = ((frames[i] - mean) / scale)[:, keep]
-                    oof[absent].append(_average_log_likelihood(models, scaled, window_starts(len(scaled), window_frames, hop),
+                    oof[absent].append(average_log_likelihood(models, scaled, window_starts(len(scaled), window_frames, hop),
                                                                window_frames))
                     if not absent:
                         oof_y.append(np.full(len(oof[absent][-1]), y_idx[i]))
@@ -841,14 +507,14 @@ class HMMBank:
         bar = tqdm(total=len(jobs), desc="HMM training", disable=not progress, unit="model")
         if self.n_jobs == 1:
             for key, X, lengths, seeds in jobs:
-                results[key] = _fit_class(X, lengths, sizes, seeds)
+                results[key] = fit_class(X, lengths, sizes, seeds)
                 bar.update()
         else:
             # spawn: a clean interpreter per worker, whatever threads the caller runs.
             context = multiprocessing.get_context("spawn")
             workers = min(self.n_jobs, len(jobs), os.cpu_count() or 1)
             with ProcessPoolExecutor(workers, mp_context=context, initializer=_cap_blas_threads) as pool:
-                futures = {pool.submit(_fit_class, X, lengths, sizes, seeds): key for key, X, lengths, seeds in jobs}
+                futures = {pool.submit(fit_class, X, lengths, sizes, seeds): key for key, X, lengths, seeds in jobs}
                 for future in as_completed(futures):
                     results[futures[future]] = future.result()
                     bar.update()
@@ -867,9 +533,9 @@ class HMMBank:
         return (frames - self.scaler_mean_) / self.scaler_scale_
 
     def _windows_of(self, table: pd.DataFrame, frames: np.ndarray, settings: FrameSettings, window_frames: int,
-                    hop_frames: int) -> _Windows:
+                    hop_frames: int) -> Windows:
         fs = sample_rate(table)
-        return _Windows(
+        return Windows(
             frames=self.scale_frames(frames),
             starts=window_starts(len(frames), window_frames, hop_frames),
             window_frames=window_frames, samples_per_frame=settings.samples_per_frame(fs),
@@ -1006,8 +672,8 @@ class HMMBank:
         """Average log-likelihood per frame (nats) of one window under each class model, shape
         (n_classes,): ``frames`` scaled (:meth:`scale_frames`), shape (n_frames, n_features), the
         features of the ``absent`` channels marginalised out."""
-        keep = _kept_features(absent)
-        return _average_log_likelihood(self._models_for(absent), frames[:, keep], np.array([0]), len(frames))[0]
+        keep = kept_features(absent)
+        return average_log_likelihood(self._models_for(absent), frames[:, keep], np.array([0]), len(frames))[0]
 
     def _models_for(self, absent: tuple[str, ...]) -> list[GMMHMM]:
         """Class models with the features of the ``absent`` channels marginalised out.
@@ -1020,13 +686,13 @@ class HMMBank:
             cache = {}
             self._models = (state.hmm_arrays, cache)
         if absent not in cache:
-            keep = _kept_features(absent)
+            keep = kept_features(absent)
             cache[absent] = [build_gmmhmm(marginal_arrays(state.hmm_arrays[c], self.covariance_type, keep)
                                           if absent else state.hmm_arrays[c], self.covariance_type)
                              for c in state.classes]
         return cache[absent]
 
-    def _classify_windows(self, table: pd.DataFrame, windows: _Windows, noise: np.ndarray) -> Classification:
+    def _classify_windows(self, table: pd.DataFrame, windows: Windows, noise: np.ndarray) -> Classification:
         n_windows, n_classes = len(windows.starts), len(self.classes_)
         stats = window_statistics(table, windows.sample_slices())
         reasons = self.sensor_limits_.faults(stats, flat=False)
@@ -1047,9 +713,9 @@ class HMMBank:
                 continue
             groups.setdefault(absent, []).append(i)
         for absent, members in groups.items():
-            keep = _kept_features(absent)
+            keep = kept_features(absent)
             members = np.array(members)
-            ll = _average_log_likelihood(self._models_for(absent), windows.frames[:, keep], windows.starts[members],
+            ll = average_log_likelihood(self._models_for(absent), windows.frames[:, keep], windows.starts[members],
                                          windows.window_frames)
             cal = self.calibration_[absent]
             avg_ll[members] = ll

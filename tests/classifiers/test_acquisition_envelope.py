@@ -12,7 +12,8 @@ from vibration_synthetic import SEED, synthetic_run
 from orchestrator.cli import main
 
 from classifiers.envelope import DEFAULT_ENVELOPE, DAQEnvelope, load_envelope
-from classifiers.hmm_bank import HMMBank, build_gmmhmm, marginal_arrays
+from classifiers.gmmhmm import build_gmmhmm, marginal_arrays
+from classifiers.hmm_bank import HMMBank
 from classifiers.labels import UNKNOWN
 from classifiers.measurements import CHANNELS, check_measurements
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hmmlearn.hmm import GMMHMM
 
-from classifiers.hmm_bank import _fit_class, covariance_prior
+from classifiers.gmmhmm import covariance_prior, fit_class
 
 SIZES = dict(n_states=3, n_mix=2, covariance_type="diag", n_iter=10, tol=1e-3, covariance_floor=1e-2)
 
@@ -39,11 +39,11 @@ def test_restarts_are_deterministic_and_leave_the_global_generator_alone(sparse_
     X, lengths = sparse_cluster_data
     seeds = [11, 12]
     before = _global_state()
-    first = _fit_class(X, lengths, SIZES, seeds)
+    first = fit_class(X, lengths, SIZES, seeds)
     assert np.array_equal(before, _global_state())
     np.random.standard_normal(5)  # whatever else used the global generator in between
-    again = _fit_class(X, lengths, SIZES, seeds)
-    other = _fit_class(X, lengths, SIZES, [13, 14])
+    again = fit_class(X, lengths, SIZES, seeds)
+    other = fit_class(X, lengths, SIZES, [13, 14])
     assert first is not None and first.failed_restarts == []
     for name, value in first.arrays.items():
         np.testing.assert_array_equal(value, again.arrays[name], err_msg=name)

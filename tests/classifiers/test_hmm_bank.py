@@ -7,7 +7,8 @@ from vibration_synthetic import SEED, synthetic_run
 from fmus.errors import InputError
 from orchestrator.cli import main
 
-from classifiers.hmm_bank import HMMBank, floor_covariances
+from classifiers.gmmhmm import floor_covariances
+from classifiers.hmm_bank import HMMBank
 from classifiers.labels import CLASSES, UNKNOWN
 from classifiers.model_files import SCHEMA_VERSION, _content_hash
 
@@ -253,13 +254,13 @@ def test_covariance_floor(kind):
 def test_em_survives_discrete_features(kind):
     # Quantised signals give features with a few distinct values: with hmmlearn's default priors
     # mixture components collapse onto points and EM turns to NaN for most seeds of this data.
-    from classifiers.hmm_bank import _fit_class
+    from classifiers.gmmhmm import fit_class
 
     rng = np.random.default_rng(SEED)
     X = rng.integers(0, 2, size=(400, 3)).astype(float)
     X[:, 2] = 0.5
     sizes = dict(n_states=3, n_mix=3, covariance_type=kind, n_iter=20, tol=1e-2, covariance_floor=1e-2)
-    result = _fit_class(X, [200, 200], sizes, [int(s) for s in rng.integers(0, 2**31, size=4)])
+    result = fit_class(X, [200, 200], sizes, [int(s) for s in rng.integers(0, 2**31, size=4)])
     assert result is not None and result.failed_restarts == []
     assert all(np.isfinite(a).all() for a in result.arrays.values())
 
@@ -271,7 +272,7 @@ def test_vectorised_gmmhmm_fits_and_scores_as_hmmlearn():
 
     from hmmlearn.hmm import GMMHMM
 
-    from classifiers.hmm_bank import BankGMMHMM, covariance_prior
+    from classifiers.gmmhmm import BankGMMHMM, covariance_prior
 
     logging.getLogger("hmmlearn.base").setLevel(logging.ERROR)
     rng = np.random.default_rng(SEED)

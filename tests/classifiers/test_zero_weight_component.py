@@ -4,7 +4,7 @@ of the "startprob_ must sum to 1 (got nan)" restarts)."""
 import numpy as np
 from hmmlearn.hmm import GMMHMM
 
-from classifiers.hmm_bank import build_gmmhmm
+from classifiers.gmmhmm import build_gmmhmm
 
 
 def test_a_component_of_weight_zero_leaves_the_likelihood_finite(rng):

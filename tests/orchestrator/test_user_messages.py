@@ -82,7 +82,7 @@ def test_class_names_are_spelled_out():
 
 
 def _classification(labels, starts, window):
-    from classifiers.hmm_bank import Classification
+    from classifiers.classification import Classification
     from classifiers.labels import CLASSES
 
     n = len(labels)
