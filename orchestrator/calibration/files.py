@@ -77,7 +77,7 @@ def fit_figure(calibration: Calibration, path: Path) -> None:
 def write_calibration(directory, calibration: Calibration, system, fixed: dict, study: dict | None = None) -> Path:
     """Write ``calibration`` of ``system`` (whose ``fixed`` values the calibration did not change)
     into ``directory``, all or none; returns the directory."""
-    from orchestrator.system.ssp import export_ssp, parameter_set
+    from orchestrator.system.ssp_write import export_ssp, parameter_set
 
     d = check_output_dir(directory)
     tmp = d.with_name(f".{d.name}.part{os.getpid()}")

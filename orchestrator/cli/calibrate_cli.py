@@ -35,7 +35,7 @@ def _calibrate(args) -> int:
     from orchestrator.calibration.files import check_output_dir, write_calibration
     from orchestrator.calibration.rig import calibrate_rig
     from orchestrator.experiments.scenarios import check_seed, get_scenario
-    from orchestrator.system.ssp import load_system
+    from orchestrator.system.ssp_read import load_system
 
     check_output_dir(args.out)
     check_seed(args.seed)

@@ -27,7 +27,7 @@ def _simulate(args) -> int:
     from orchestrator.cosim.master import SolverSettings
     from orchestrator.experiments.run import check_duration, parse_assignments, progress_bar, run_scenario
     from orchestrator.experiments.scenarios import check_seed, get_scenario
-    from orchestrator.system.ssp import load_system
+    from orchestrator.system.ssp_read import load_system
 
     scenario = get_scenario(args.scenario)
     overrides = parse_assignments(args.set)
@@ -55,7 +55,7 @@ def _simulate(args) -> int:
             raise InputError(f"--replace {args.replace!r}: expected COMPONENT=FILE.fmu")
         system = replace_component(system, name, Path(fmu), read_map(Path(args.map)))
         if args.write_ssp:
-            from orchestrator.system.ssp import export_ssp
+            from orchestrator.system.ssp_write import export_ssp
 
             export_ssp(system, Path(args.write_ssp))
             print(f"wrote {args.write_ssp} (the system with {name} replaced)")

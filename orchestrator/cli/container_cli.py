@@ -10,7 +10,7 @@ def _container(args) -> int:
     from fmus.files import check_output_file
 
     from orchestrator.system.container import export_container
-    from orchestrator.system.ssp import load_system
+    from orchestrator.system.ssp_read import load_system
 
     check_output_file(args.out, (".fmu",))
     print(export_container(load_system(args.system), Path(args.out)))

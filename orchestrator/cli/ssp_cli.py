@@ -8,7 +8,8 @@ from pathlib import Path
 def _export(args) -> int:
     from fmus.files import check_output_file
 
-    from orchestrator.system.ssp import export_ssp, load_system
+    from orchestrator.system.ssp_read import load_system
+    from orchestrator.system.ssp_write import export_ssp
 
     check_output_file(args.out, (".ssp",))
     path = export_ssp(load_system(args.system), Path(args.out),
@@ -18,7 +19,7 @@ def _export(args) -> int:
 
 
 def _show(args) -> int:
-    from orchestrator.system.ssp import read_ssp
+    from orchestrator.system.ssp_read import read_ssp
 
     spec = read_ssp(Path(args.file))
     s = spec.settings

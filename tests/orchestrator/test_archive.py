@@ -17,7 +17,8 @@ import pytest
 from fmus.errors import InputError
 from orchestrator.cosim.archive import EVICTION_GRACE, MiB, Limits, check_expansion
 from orchestrator.cosim.fmu import check_archive, extract_once, extraction_cache, load_fmu
-from orchestrator.system.ssp import SSD_NAME, read_ssp
+from orchestrator.system.ssp_format import SSD_NAME
+from orchestrator.system.ssp_read import read_ssp
 
 GiB = 1 << 30
 SSD = b'<?xml version="1.0"?><ssd:SystemStructureDescription/>'

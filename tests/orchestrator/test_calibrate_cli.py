@@ -68,7 +68,7 @@ def test_writes_a_calibration_the_twin_reads(calibrated):
 def test_calibrated_ssp_holds_the_calibration_and_runs_in_drilltwin_and_fmpy(calibrated):
     from fmpy.ssp.simulation import simulate_ssp
 
-    from orchestrator.system.ssp import read_ssp
+    from orchestrator.system.ssp_read import read_ssp
 
     out, _ = calibrated
     cal = read_calibration(out)

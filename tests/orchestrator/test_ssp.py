@@ -19,7 +19,9 @@ import pytest
 from fmus.errors import InputError
 from fmus.signals import INPUTS, MEASUREMENTS
 from orchestrator.cosim.master import Connection, Output
-from orchestrator.system.ssp import NS, export_ssp, load_system, read_ssp
+from orchestrator.system.ssp_format import NS
+from orchestrator.system.ssp_read import load_system, read_ssp
+from orchestrator.system.ssp_write import export_ssp
 from orchestrator.system.spec import Input, builtin_system
 from tests.conftest import LIBCOSIM_EXECUTIONS
 

@@ -14,7 +14,8 @@ import pytest
 from fmus.errors import InputError
 from fmus.physics import motor
 from orchestrator.cosim.fmi3 import Slave3
-from orchestrator.system.ssp import NS, export_ssp, read_ssp
+from orchestrator.system.ssp_read import read_ssp
+from orchestrator.system.ssp_write import export_ssp
 from orchestrator.system.vendor import read_map, replace_component
 
 HERE = Path(__file__).resolve().parent

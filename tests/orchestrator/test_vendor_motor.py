@@ -211,7 +211,8 @@ def test_parameters_reach_the_vendor_motor(system, vendor_dir, map_file, builtin
 
 def test_replaced_system_round_trips_through_ssp(system_12v, vendor_dir, map_file, tmp_path):
     """What `--replace` writes for the user: the SSD carries the vendor motor, its sign and rpm."""
-    from orchestrator.system.ssp import export_ssp, read_ssp
+    from orchestrator.system.ssp_read import read_ssp
+    from orchestrator.system.ssp_write import export_ssp
 
     spec = vendor_system(system_12v, vendor_dir, map_file, kind="cs")
     back = read_ssp(export_ssp(spec, tmp_path / "vendor.ssp"))
@@ -229,7 +230,7 @@ def test_simulate_replace_cli_runs_the_vendor_motor_and_writes_its_ssp(vendor_di
     import pandas as pd
 
     from orchestrator.cli import main
-    from orchestrator.system.ssp import read_ssp
+    from orchestrator.system.ssp_read import read_ssp
 
     fmu = vendor_build.build_vendor_motor(vendor_dir / "cli", kind="cs")
     out, ours, ssp = tmp_path / "vendor.csv", tmp_path / "ours.csv", tmp_path / "vendor.ssp"

@@ -17,7 +17,9 @@ import pytest
 
 from fmus.errors import InputError
 from fmus.physics import motor
-from orchestrator.system.ssp import NS, SSD_NAME, export_ssp, read_ssp
+from orchestrator.system.ssp_format import NS, SSD_NAME
+from orchestrator.system.ssp_read import read_ssp
+from orchestrator.system.ssp_write import export_ssp
 from orchestrator.system.units import Unit, conversion, resolve
 from orchestrator.system.vendor import read_map, replace_component
 
