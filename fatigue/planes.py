@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 
-VOIGT = ("xx", "yy", "zz", "xy", "xz", "yz")
-
 #: Normals per ring of the hemisphere grid, gamma = 0, 10, ..., 170 deg (R7.04.04).
 RING_COUNTS = (1, 3, 6, 9, 12, 14, 16, 17, 18, 18, 18, 17, 16, 14, 12, 9, 6, 3)
 
@@ -42,16 +40,6 @@ def plane_basis(gamma, phi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     u = np.column_stack([-sf, cf, np.zeros_like(f)])
     v = np.column_stack([-cg * cf, -cg * sf, sg])
     return n, u, v
-
-
-def normal_angles(normal) -> tuple[np.ndarray, np.ndarray]:
-    """Spherical angles (gamma, phi) of unit normals, shape (P, 3) -> two arrays (P,) in rad."""
-    n = np.atleast_2d(np.asarray(normal, dtype=float))
-    n = n / np.linalg.norm(n, axis=1, keepdims=True)
-    gamma = np.arccos(np.clip(n[:, 2], -1.0, 1.0))
-    pole = np.hypot(n[:, 0], n[:, 1]) < 1e-12
-    phi = np.where(pole, 0.0, np.arctan2(n[:, 1], n[:, 0]))
-    return gamma, phi
 
 
 def hemisphere_grid() -> tuple[np.ndarray, np.ndarray]:
