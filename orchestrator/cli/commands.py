@@ -132,13 +132,22 @@ def _twin(args) -> int:
         raise InputError("--budget goes with --calibrate or --recalibrate")
     if args.follow and args.calibrate:
         raise InputError("--calibrate goes with --input: with --follow, --recalibrate calibrates at a drift")
-    if args.budget is not None:
+    if args.parameters is not None and not args.recalibrate:
+        raise InputError("--parameters goes with --recalibrate")
+    names = None
+    if args.parameters is not None:
+        names = [n.strip() for n in args.parameters.split(",") if n.strip()]
+        if not names:
+            raise InputError("--parameters names no parameter")
+    if args.recalibrate:
         from orchestrator.calibration.calibrate import plan
-        from orchestrator.calibration.rig import rig_parameters
+        from orchestrator.calibration.rig import DEFAULT_BUDGET, rig_parameters
         from orchestrator.experiments.scenarios import library
 
-        # refused before any work: a budget too small for the condition with the most parameters
-        plan(args.budget, max(len(rig_parameters(sc)[0]) for sc in library().values()), True)
+        # refused before any work: an unknown name, or a budget too small for the condition that
+        # calibrates the most parameters
+        budget = DEFAULT_BUDGET if args.budget is None else args.budget
+        plan(budget, max(len(rig_parameters(sc, names)[0]) for sc in library().values()), True)
     if args.calibration:
         from orchestrator.calibration.result import read_calibration
 
@@ -152,11 +161,9 @@ def _twin(args) -> int:
     if args.follow:
         on_drift = None
         if args.recalibrate:
-            from orchestrator.calibration.rig import DEFAULT_BUDGET
             from orchestrator.twin.follow import recalibrating
 
-            budget = DEFAULT_BUDGET if args.budget is None else args.budget
-            on_drift = recalibrating(args.out, budget, args.workers)
+            on_drift = recalibrating(args.out, budget, names, args.workers)
         follow(args.follow, args.model, args.out, settings, max_idle_s=args.max_idle, on_drift=on_drift)
         return 0
     report = run_twin(args.input, args.model, args.out, settings, progress=sys.stderr.isatty())
@@ -391,6 +398,11 @@ def register(subparsers) -> None:
                         "to DIR/drift_<onset>s/")
     t.add_argument("--budget", type=int, default=None, metavar="N",
                    help="with --calibrate or --recalibrate: co-simulations per calibration (default: calibrate's, 240)")
+    t.add_argument("--parameters", metavar="LIST",
+                   help="with --recalibrate: comma-separated component.parameter names to recalibrate, e.g. "
+                        "drillstring.bit_mu_c,drillstring.bit_mu_brk (default: as `drilltwin calibrate`, the condition's "
+                        "operating values, the emulator's shifted parameters and the cam step); fewer names need a "
+                        "smaller --budget")
     t.set_defaults(handler=_twin)
     dm = subparsers.add_parser(
         "demo", help="the whole twin on a fresh machine: FMUs, training set, training, an emulated measurement, the report",

@@ -7,8 +7,9 @@ its new rows cost, whatever the file's length.  What the monitor finds is announ
 
 * a change of condition (a persistent new label, confident if it is another severity of the same
   mechanism: :mod:`classifiers.drift` states the rule) re-runs the prognosis in the new condition;
-* a parameter drift calls ``on_drift(time_s, recent_rows, condition, before=rows_before)``, which
-  returns the parameters that moved (``{"component.parameter": value}``, for example from a recalibration on the recent
+* a parameter drift calls ``on_drift(time_s, recent_rows, condition, before=rows_before)`` with the
+  rows from its onset to its detection and those of the :data:`RECENT_S` up to the detection that
+  lie before the onset; it returns the parameters that moved (``{"component.parameter": value}``, for example from a recalibration on the recent
   rows); without it the drift names the statistics that moved and by how much;
 * a sensor fault is reported as such: no prognosis or drift is made of flagged windows.
 
@@ -126,10 +127,11 @@ class Follower:
             events += self.monitor.add_window(window)
         return read, events
 
-    def recent_rows(self, since_s: float) -> pd.DataFrame:
-        """The rows read from ``since_s`` on (at most the last :data:`RECENT_S`)."""
+    def recent_rows(self, since_s: float, until_s: float = float("inf")) -> pd.DataFrame:
+        """The rows read with ``since_s <= time < until_s`` (of at least the last :data:`RECENT_S`)."""
         rows = pd.concat(list(self._recent), ignore_index=True)
-        return rows[rows[TIME.name] >= since_s].reset_index(drop=True)
+        t = rows[TIME.name]
+        return rows[(t >= since_s) & (t < until_s)].reset_index(drop=True)
 
 
 def follow(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettings(), poll_s: float = 0.5,
@@ -206,23 +208,24 @@ def _announce(event, state: dict, echo, on_drift, prognose, follower: Follower) 
                  f"against {event.posterior[event.condition]:.2f} for {event.condition}) is a marginal relabel: "
                  f"reported as this drift, not as a change of condition")
         if on_drift is not None:
-            kept = follower.recent_rows(-float("inf"))
-            before = kept[kept[TIME.name] < event.time_s].reset_index(drop=True)
-            entry["parameters"] = on_drift(event.time_s, follower.recent_rows(event.time_s), event.condition,
-                                           before=before)
+            # what was known at the detection, whatever else this poll read: a poll that read much
+            # (a follower catching up with a file) recalibrates on the same stretches as a live one
+            known = event.detected_s
+            entry["parameters"] = on_drift(event.time_s, follower.recent_rows(event.time_s, known), event.condition,
+                                           before=follower.recent_rows(known - RECENT_S, event.time_s))
             echo("               parameters that moved: " + ", ".join(f"{k} = {v:.4g}" for k, v in
                                                                      entry["parameters"].items()))
         state["drifts"].append(entry)
 
 
-def recalibrating(out_dir, budget: int, workers: int | None = None, scheduler: str | None = None,
-                  echo=print) -> Callable[..., dict]:
+def recalibrating(out_dir, budget: int, names: list | None = None, workers: int | None = None,
+                  scheduler: str | None = None, echo=print) -> Callable[..., dict]:
     """An ``on_drift`` that recalibrates the rig on either side of the drift's onset and returns the
     parameters that moved: ``{"component.parameter": posterior median after the onset}``.
 
     The rows before the onset (what :meth:`Follower.recent_rows` still holds) and those from the
     onset to the detection are each calibrated (:func:`orchestrator.calibration.rig.calibrate_rig`,
-    the same budget and seed); a parameter moved when it is identifiable after the onset and its
+    the parameters ``names``, by default the condition's, with the same budget and seed); a parameter moved when it is identifiable after the onset and its
     median there lies outside the 5-95 % interval before it.  Both calibrations are written to
     ``out_dir/drift_<onset>s/{before,after}``.  A stretch too short to calibrate is said and
     skipped (the drift is still reported).
@@ -241,7 +244,7 @@ def recalibrating(out_dir, budget: int, workers: int | None = None, scheduler: s
                 echo(f"               no rows {side} the onset kept: parameters not recalibrated")
                 return {}
             try:
-                calibration, study, model = calibrate_rig(table, scenario, system, budget=budget, workers=workers,
+                calibration, study, model = calibrate_rig(table, scenario, system, names, budget, workers=workers,
                                                           scheduler=scheduler)
             except InputError as exc:
                 echo(f"               recalibration {side} the onset skipped: {exc}")

@@ -3,8 +3,6 @@ what follow.json says at every poll, and the command line's lines."""
 
 import json
 import sys
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +10,9 @@ import pandas as pd
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "classifiers"))
+sys.path.insert(0, str(Path(__file__).parent))
 
+from live_file import append_live  # noqa: E402
 from vibration_synthetic import write_dataset, synthetic_run  # noqa: E402
 
 from orchestrator.cli import main  # noqa: E402
@@ -39,26 +39,6 @@ def _drifting_rig() -> pd.DataFrame:
     return table
 
 
-def _write_live(table: pd.DataFrame, path: Path, rows_per_chunk: int, pause_s: float, snapshots: list):
-    def writer():
-        path.write_text(",".join(table.columns) + "\n")
-        for start in range(0, len(table), rows_per_chunk):
-            text = table.iloc[start:start + rows_per_chunk].to_csv(header=False, index=False)
-            with path.open("a") as f:  # a last line half written, completed by the next chunk
-                f.write(text[: len(text) // 2])
-                f.flush()
-                time.sleep(pause_s / 2)
-                f.write(text[len(text) // 2:])
-            time.sleep(pause_s / 2)
-            report = path.parent / "out" / "follow.json"
-            if report.exists():
-                snapshots.append(json.loads(report.read_text()))
-
-    thread = threading.Thread(target=writer)
-    thread.start()
-    return thread
-
-
 def test_appended_rows_are_read_once_and_a_half_line_waits(tmp_path):
     path = tmp_path / "live.csv"
     reader = AppendedRows(path)
@@ -79,7 +59,9 @@ def test_follow_reports_the_drift_and_keeps_follow_json_up_to_date(model, tmp_pa
     table = _drifting_rig()
     live, out = tmp_path / "live.csv", tmp_path / "out"
     snapshots, drift_calls, lines = [], [], []
-    thread = _write_live(table, live, 5000, 0.06, snapshots)
+    report = out / "follow.json"
+    thread = append_live(table, live, 5000, 0.06, split_lines=True,  # a last line half written, completed next
+                         after_chunk=lambda: report.exists() and snapshots.append(json.loads(report.read_text())))
 
     def on_drift(time_s, rows, condition, before):
         drift_calls.append((time_s, rows, condition, before))

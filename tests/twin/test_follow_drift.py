@@ -30,8 +30,6 @@ Runtime: 1681 s on a loaded machine (load average 15-19), 594 s of it the traini
 """
 
 import sys
-import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -39,6 +37,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 
 from friction_step import condition_step, friction_step  # noqa: E402
+from live_file import append_live  # noqa: E402
 
 from classifiers.drift import DriftSettings  # noqa: E402
 from orchestrator.cli import main  # noqa: E402
@@ -69,16 +68,7 @@ def _follow_live(table, model, tmp_path):
     """Append ``table`` to a CSV file 2 s of data at a time while ``follow`` reads it."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     live = tmp_path / "live.csv"
-    live.write_text(",".join(table.columns) + "\n")
-
-    def writer():
-        for start in range(0, len(table), 2000):
-            with live.open("a") as f:
-                table.iloc[start:start + 2000].to_csv(f, header=False, index=False)
-            time.sleep(0.02)
-
-    thread = threading.Thread(target=writer)
-    thread.start()
+    thread = append_live(table, live, 2000, 0.02)
     lives = []
     state = follow(live, model, tmp_path / "out", TwinSettings(), poll_s=0.01, max_idle_s=2.0, echo=print,
                    prognose=lambda condition: lives.append(condition) or 1.0)

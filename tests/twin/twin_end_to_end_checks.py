@@ -172,9 +172,7 @@ def test_model_for_another_signal_set_is_rejected(trained, measurement, tmp_path
 
 
 def test_follow_reports_the_change_of_condition(trained, tmp_path):
-    import threading
-    import time
-
+    from live_file import append_live
     from orchestrator.twin.follow import follow
     from orchestrator.twin.twin import TwinSettings
 
@@ -191,16 +189,7 @@ def test_follow_reports_the_change_of_condition(trained, tmp_path):
     second["time"] += first["time"].iloc[-1] + 1e-3
     stream = pd.concat([first, second], ignore_index=True)
     live = tmp_path / "live.csv"
-
-    def writer():
-        live.write_text(",".join(stream.columns) + "\n")
-        for start in range(0, len(stream), 2000):
-            with live.open("a") as f:
-                stream.iloc[start:start + 2000].to_csv(f, header=False, index=False)
-            time.sleep(0.3)
-
-    t = threading.Thread(target=writer)
-    t.start()
+    t = append_live(stream, live, 2000, 0.3)
     lines = []
     state = follow(live, model, tmp_path / "follow", TwinSettings(window_s=4, hop_s=2, duration=6),
                    poll_s=0.2, max_idle_s=3.0, echo=lines.append)
