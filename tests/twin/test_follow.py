@@ -130,6 +130,24 @@ def test_calibration_options_are_checked_before_any_work(model, tmp_path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "too small for 21 parameters" in err[0], err
     assert not (out / "follow.json").exists()
+    # the budget's minimum scales with the parameters asked: 17 evaluations for one, 22 for two
+    one = ["--recalibrate", "--parameters", "drillstring.bit_mu_c", "--max-idle", "0.1"]
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), *one, "--budget", "16"]) == 2
+    assert "too small for 1 parameters: at least 17 are needed" in capsys.readouterr().err
+    two = ["--parameters", "drillstring.bit_mu_c, drillstring.bit_mu_brk", "--budget", "21"]
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), *one[:1], *two]) == 2
+    assert "too small for 2 parameters: at least 22 are needed" in capsys.readouterr().err
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), "--recalibrate",
+                 "--parameters", "drillstring.bit_mu"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown parameter 'drillstring.bit_mu'" in err[0] and "bit_mu_c" in err[0], err
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out),
+                 "--parameters", "drillstring.bit_mu_c"]) == 2
+    assert "--parameters goes with --recalibrate" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), *one, "--budget", "17"]) == 0
+    assert json.loads((out / "follow.json").read_text())["rows"] == 100  # followed: too short for a window
+    out = tmp_path / "r2"
     assert main(["twin", "--input", str(path), "--model", str(model), "--out", str(out), "--calibrate",
                  "--calibration", str(tmp_path)]) == 2
     assert "give one of them" in capsys.readouterr().err
