@@ -149,11 +149,13 @@ DEFAULT_BUDGET = 240
 def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAULT_BUDGET,
                   duration: float | None = None, workers: int | None = None, scheduler: str | None = None,
                   seed: int = 0, progress: bool = False, cache=None, n_segments: int | None = None,
-                  source: dict | None = None):
+                  source: dict | None = None, priors: dict | None = None):
     """Calibrate the rig that measured ``table`` (a checked measurement table) in ``scenario``'s condition.
 
-    ``names`` chooses the parameters (default :func:`rig_parameters`); each evaluation simulates
-    ``duration`` [s] (default: the measurement's span).  Returns (calibration, study, model); the
+    ``names`` chooses the parameters (default :func:`rig_parameters`), ``priors``
+    (``{"component.parameter": Prior}``) replaces the condition's prior of some of them (a
+    recalibration after a drift searches around the rig's values before it); each evaluation
+    simulates ``duration`` [s] (default: the measurement's span).  Returns (calibration, study, model); the
     model's ``values`` are the condition's operating point the calibration starts from.
     """
     from orchestrator.system.spec import builtin_system
@@ -165,6 +167,10 @@ def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAUL
     system = system or builtin_system()
     observed = DrillstringStatistics(scenario.settle)(table)  # a table too short fails here, before any run
     parameters, left = rig_parameters(scenario, names)
+    if priors:
+        from dataclasses import replace
+
+        parameters = [replace(p, prior=priors.get(p.name, p.prior)) for p in parameters]
     plan(budget, len(parameters), True)
     if duration is None:
         t = table["time"].to_numpy(float)

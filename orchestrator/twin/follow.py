@@ -9,8 +9,9 @@ its new rows cost, whatever the file's length.  What the monitor finds is announ
   mechanism: :mod:`classifiers.drift` states the rule) re-runs the prognosis in the new condition;
 * a parameter drift calls ``on_drift(time_s, recent_rows, condition, before=rows_before)`` with the
   rows from its onset to its detection and those of the :data:`RECENT_S` up to the detection that
-  lie before the onset; it returns the parameters that moved (``{"component.parameter": value}``, for example from a recalibration on the recent
-  rows); without it the drift names the statistics that moved and by how much;
+  lie before the onset; it returns the parameters that moved (``{"component.parameter": value}``,
+  for example from :func:`recalibrating`); without it the drift names the statistics that moved
+  and by how much;
 * a sensor fault is reported as such: no prognosis or drift is made of flagged windows.
 
 ``follow.json`` is rewritten (atomically) at every poll that read rows: how far the twin has read
@@ -40,6 +41,8 @@ from .twin import TwinSettings, joint_life, load_history
 
 #: Rows kept for ``on_drift``, s: from a drift's onset to its detection and some before.
 RECENT_S = 60.0
+#: Relative change of a parameter that a recalibration after a drift can find (its prior's half-width).
+DRIFT_RANGE = 0.4
 
 
 class AppendedRows:
@@ -218,17 +221,29 @@ def _announce(event, state: dict, echo, on_drift, prognose, follower: Follower) 
         state["drifts"].append(entry)
 
 
+def drifted_prior(prior, before_median: float):
+    """The prior of a parameter after a drift: around its calibrated value before the drift, wide
+    enough for a drift of :data:`DRIFT_RANGE` of that value, and never narrower than the condition's."""
+    from orchestrator.calibration.result import Prior
+
+    half = DRIFT_RANGE * abs(before_median)
+    return Prior(before_median, min(prior.low, before_median - half), max(prior.high, before_median + half))
+
+
 def recalibrating(out_dir, budget: int, names: list | None = None, workers: int | None = None,
                   scheduler: str | None = None, echo=print) -> Callable[..., dict]:
     """An ``on_drift`` that recalibrates the rig on either side of the drift's onset and returns the
     parameters that moved: ``{"component.parameter": posterior median after the onset}``.
 
     The rows before the onset (what :meth:`Follower.recent_rows` still holds) and those from the
-    onset to the detection are each calibrated (:func:`orchestrator.calibration.rig.calibrate_rig`,
-    the parameters ``names``, by default the condition's, with the same budget and seed); a parameter moved when it is identifiable after the onset and its
-    median there lies outside the 5-95 % interval before it.  Both calibrations are written to
-    ``out_dir/drift_<onset>s/{before,after}``.  A stretch too short to calibrate is said and
-    skipped (the drift is still reported).
+    onset to the detection are each calibrated (:func:`orchestrator.calibration.rig.calibrate_rig`:
+    the parameters ``names``, by default the condition's, with the same budget and seed).  The
+    rows before the onset get the condition's priors; those after it :func:`drifted_prior`, since a
+    drift may take a parameter out of the condition's range (bit friction 30 % up in a new
+    formation is twice the range's half-width).  A parameter moved when it is identifiable after the
+    onset and its median there lies outside the 5-95 % interval before it.  Both calibrations are
+    written to ``out_dir/drift_<onset>s/{before,after}``.  A stretch too short to calibrate is said
+    and skipped (the drift is still reported).
     """
     from orchestrator.calibration.files import write_calibration
     from orchestrator.calibration.rig import calibrate_rig
@@ -238,19 +253,21 @@ def recalibrating(out_dir, budget: int, names: list | None = None, workers: int 
     def on_drift(onset_s: float, rows: pd.DataFrame, condition: str, before: pd.DataFrame | None = None) -> dict:
         scenario, system = get_scenario(condition), builtin_system()
         where = Path(out_dir) / f"drift_{onset_s:.0f}s"
-        fits = {}
+        where.mkdir(parents=True, exist_ok=True)
+        fits, priors = {}, None
         for side, table in (("before", before), ("after", rows)):
             if table is None or table.empty:
                 echo(f"               no rows {side} the onset kept: parameters not recalibrated")
                 return {}
             try:
                 calibration, study, model = calibrate_rig(table, scenario, system, names, budget, workers=workers,
-                                                          scheduler=scheduler)
+                                                          scheduler=scheduler, priors=priors)
             except InputError as exc:
                 echo(f"               recalibration {side} the onset skipped: {exc}")
                 return {}
             write_calibration(where / side, calibration, system, model.values, study.get("sensitivity"))
             fits[side] = {e.name: e for e in calibration.estimates}
+            priors = {e.name: drifted_prior(e.prior, e.median) for e in calibration.estimates}
         return {name: e.median for name, e in fits["after"].items()
                 if e.identifiable and not fits["before"][name].q05 <= e.median <= fits["before"][name].q95}
 
