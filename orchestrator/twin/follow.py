@@ -42,7 +42,7 @@ from .twin import TwinSettings, joint_life, load_history
 #: Rows kept for ``on_drift``, s: from a drift's onset to its detection and some before.
 RECENT_S = 60.0
 #: Relative change of a parameter that a recalibration after a drift can find (its prior's half-width).
-DRIFT_RANGE = 0.4
+DRIFT_RANGE = 0.5
 
 
 class AppendedRows:

@@ -16,6 +16,7 @@ from orchestrator.system.spec import builtin_system
 SEEDS = (918_001, 918_002, 918_003, 918_004)
 
 
+@pytest.mark.slow  # two worker processes that each build the rig's master: 207 s on a loaded machine (load 12)
 def test_rig_evaluations_on_a_loopback_dask_cluster_equal_the_local_ones():
     distributed = pytest.importorskip("distributed")
     import logging

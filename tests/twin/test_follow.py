@@ -154,3 +154,17 @@ def test_calibration_options_are_checked_before_any_work(model, tmp_path, capsys
     assert main(["twin", "--input", str(path), "--model", str(model), "--out", str(out), "--budget", "300"]) == 2
     assert "--budget goes with --calibrate or --recalibrate" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_prior_after_a_drift_is_centred_on_the_rig_before_it_and_wide_enough_for_the_drift():
+    from orchestrator.calibration.result import Prior
+    from orchestrator.twin.follow import DRIFT_RANGE, drifted_prior
+
+    condition = Prior(0.30, 0.238, 0.368)  # SS-M's bit_mu_c
+    after = drifted_prior(condition, 0.268)
+    assert after.nominal == 0.268
+    assert after.low == pytest.approx(0.268 * (1 - DRIFT_RANGE)) and after.high == pytest.approx(0.268 * (1 + DRIFT_RANGE))
+    assert after.high > 1.3 * 0.29  # the truth after a 30 % rise from 0.29, calibrated 8 % low before it
+    wide = drifted_prior(Prior(-8.5, -9.01, -7.99), -8.6)  # never narrower than the condition's
+    assert (wide.low, wide.high) == pytest.approx((-8.6 * (1 + DRIFT_RANGE), -8.6 * (1 - DRIFT_RANGE)))
+    assert drifted_prior(Prior(1.0, 0.2, 1.8), 1.0).low == 0.2 and drifted_prior(Prior(1.0, 0.2, 1.8), 1.0).high == 1.8
