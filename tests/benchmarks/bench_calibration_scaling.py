@@ -22,6 +22,7 @@ batch's statistics must be the same on every back end (checked).
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import time
 
@@ -68,7 +69,7 @@ def main(argv=None) -> int:
     rates, tables = {}, {}
     for n in [int(w) for w in args.workers.split(",")]:
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                          dashboard_address=None) as cluster:
+                          dashboard_address=None, silence_logs=logging.ERROR) as cluster:
             with Evaluator(model, scheduler=cluster.scheduler_address) as ev:
                 rates[f"dask {n}"], tables[f"dask {n}"] = timed(ev, thetas, seeds, n)
         print(f"  Dask LocalCluster, {n} worker(s) x 1 thread: {rates[f'dask {n}']:.3f} evaluations/s", flush=True)
