@@ -26,9 +26,20 @@ Measured (bank below, seeds 9101; the rule for a change of condition is
   transition); BB-M -> NORMAL goes through UNKNOWN windows at the seam (known at 104 s), NORMAL
   (posterior 0.42) is known at 119 s; NORMAL -> WH-M is known as WH-L at 114 s and settles to WH-M
   at 124 s (34 s: the bank tells NORMAL, WH-L and WH-M apart by posteriors of 0.29-0.37 only).
+* Recalibration (``twin --follow --recalibrate`` on the SS-M file, bit_mu_c and bit_mu_brk, 30
+  evaluations each side): before the onset (47-88 s) bit_mu_c 0.268 (90 % 0.243-0.298) for a true
+  0.290, bit_mu_brk undetermined; after it (88-109 s) 0.380 (0.341-0.399) for a true 0.377, so x 1.42
+  for the true x 1.3, and bit_mu_c is reported as moved.  In the condition's own prior (up to 0.368)
+  the after calibration was pinned at its edge (0.367, 90 % in 0.366-0.368): hence
+  :func:`orchestrator.twin.follow.drifted_prior`.
 Runtime: 1681 s on a loaded machine (load average 15-19), 594 s of it the training set and the bank.
+The recalibration test adds its two calibrations when the evaluation cache is cold (the one
+before the onset, 41 s runs, about 6 min wall at load 12; the one after it, 21 s runs, 2.5-7.5 min
+at load 12-18), a few seconds when the cache holds them.
 """
 
+import functools
+import json
 import sys
 from pathlib import Path
 
@@ -41,6 +52,7 @@ from live_file import append_live  # noqa: E402
 
 from classifiers.drift import DriftSettings  # noqa: E402
 from orchestrator.cli import main  # noqa: E402
+from orchestrator.experiments.scenarios import get_scenario  # noqa: E402
 from orchestrator.twin.follow import follow  # noqa: E402
 from orchestrator.twin.twin import TwinSettings  # noqa: E402
 
@@ -64,6 +76,12 @@ def model(tmp_path_factory):
     return root / "bank"
 
 
+@functools.lru_cache(maxsize=None)
+def _friction_step(scenario: str, factor: float):
+    """:func:`friction_step` of this module's file, made once for the tests that follow it."""
+    return friction_step(scenario, SEED, CHANGE_S, AFTER_S, factor)
+
+
 def _follow_live(table, model, tmp_path):
     """Append ``table`` to a CSV file 2 s of data at a time while ``follow`` reads it."""
     tmp_path.mkdir(parents=True, exist_ok=True)
@@ -78,12 +96,12 @@ def _follow_live(table, model, tmp_path):
 
 @pytest.mark.parametrize("scenario", ["BB-M", "SS-L", "SS-M", pytest.param("WH-M", marks=NOT_STATIONARY)])
 def test_a_30_percent_rise_of_bit_friction_is_a_drift_not_a_change_of_condition(scenario, model, tmp_path):
-    control, info = friction_step(scenario, SEED, CHANGE_S, AFTER_S, 1.0)
+    control, info = _friction_step(scenario, 1.0)
     state = _follow_live(control, model, tmp_path / "control")
     print(f"{scenario} control (spliced at {info['spliced_at_s']:.2f} s): {state['changes']} {state['drifts']}")
     assert state["drifts"] == [] and [c["to"] for c in state["changes"]] == [scenario]
 
-    changed, info = friction_step(scenario, SEED, CHANGE_S, AFTER_S, 1.3)
+    changed, info = _friction_step(scenario, 1.3)
     assert info["label_after"] == scenario  # the downhole truth of the changed rig
     state = _follow_live(changed, model, tmp_path / "changed")
     print(f"{scenario} +30 % bit friction: {state['changes']} {state['drifts']}")
@@ -107,3 +125,43 @@ def test_a_real_change_of_condition_is_still_reported_within_30_s(before, after,
     # the change is known within 30 s of the splice (first the move away, through UNKNOWN windows at
     # the seam if the bank finds them out of distribution), the new condition's severity within 35 s
     assert changes[1]["detected_s"] - CHANGE_S <= 30.0 and changes[-1]["detected_s"] - CHANGE_S <= 35.0
+
+
+#: Recalibrated at the drift: both bit friction coefficients, which the drift scales by 1.3.
+RECALIBRATED = ("drillstring.bit_mu_c", "drillstring.bit_mu_brk")
+#: Evaluations of each of the two calibrations (the least for two parameters is 22).
+BUDGET = 30
+
+
+def test_recalibrating_at_the_drift_finds_the_bit_friction_risen_by_30_percent(model, tmp_path, capsys, monkeypatch):
+    """``twin --follow --recalibrate``: the rig is calibrated (co-simulations through the master) on the
+    rows before the drift's onset and on those from the onset to its detection, and the report names
+    the bit friction as what moved, by about the 30 % the rig's did."""
+    import orchestrator.twin.follow as following
+
+    monkeypatch.setattr(following, "nominal_life", lambda condition, settings: 1.0)  # not what is tested here
+    changed, _ = _friction_step("SS-M", 1.3)
+    live, out = tmp_path / "live.csv", tmp_path / "out"
+    thread = append_live(changed, live, 2000, 0.02)
+    assert main(["twin", "--follow", str(live), "--model", str(model), "--out", str(out), "--max-idle", "2",
+                 "--recalibrate", "--parameters", ",".join(RECALIBRATED), "--budget", str(BUDGET)]) == 0
+    thread.join()
+    printed = capsys.readouterr().out
+    state = json.loads((out / "follow.json").read_text())
+    assert [c["to"] for c in state["changes"]] == ["SS-M"], printed
+    drift, = state["drifts"]
+    assert abs(drift["time_s"] - CHANGE_S) <= 30.0 and drift["detected_s"] - CHANGE_S <= 30.0
+    assert "drillstring.bit_mu_c" in drift["parameters"], printed
+    assert "parameters that moved: drillstring.bit_mu_c = " in printed
+    where = out / f"drift_{drift['time_s']:.0f}s"
+    before, after = (json.loads((where / side / "calibration.json").read_text())["parameters"]
+                     for side in ("before", "after"))
+    truth = get_scenario("SS-M").sample(SEED)["drillstring"]["bit_mu_c"]
+    mu_before, mu_after = before["drillstring.bit_mu_c"]["median"], after["drillstring.bit_mu_c"]["median"]
+    print(f"bit_mu_c: true {truth:.4f} -> {1.3 * truth:.4f}; recalibrated {mu_before:.4f} -> {mu_after:.4f} "
+          f"(x {mu_after / mu_before:.3f}); after the onset 90 % in {after['drillstring.bit_mu_c']['q05']:.4f}-"
+          f"{after['drillstring.bit_mu_c']['q95']:.4f}")
+    assert drift["parameters"]["drillstring.bit_mu_c"] == pytest.approx(mu_after)
+    assert abs(mu_before / truth - 1) <= 0.10 and abs(mu_after / (1.3 * truth) - 1) <= 0.10
+    assert 1.15 <= mu_after / mu_before <= 1.6  # the rise, from two estimates each within 10 %
+    assert after["drillstring.bit_mu_c"]["q05"] <= 1.3 * truth <= after["drillstring.bit_mu_c"]["q95"]
