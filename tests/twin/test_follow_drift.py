@@ -33,9 +33,10 @@ Measured (bank below, seeds 9101; the rule for a change of condition is
   the after calibration was pinned at its edge (0.367, 90 % in 0.366-0.368): hence
   :func:`orchestrator.twin.follow.drifted_prior`.
 Runtime: 1681 s on a loaded machine (load average 15-19), 594 s of it the training set and the bank.
-The recalibration test adds its two calibrations when the evaluation cache is cold (the one
-before the onset, 41 s runs, about 6 min wall at load 12; the one after it, 21 s runs, 2.5-7.5 min
-at load 12-18), a few seconds when the cache holds them.
+The recalibration test alone: 1194 s wall at load 17-28 (353 CPU-s) with the evaluations in the
+cache, most of it the training set, the bank and the friction step's two runs; its two
+calibrations (30 runs of 41 s before the onset, 30 of 21 s after it) cost 185 CPU-s more (14 min
+wall at load 25) when the cache is cold.
 """
 
 import functools
