@@ -3,8 +3,6 @@ what follow.json says at every poll, and the command line's lines."""
 
 import json
 import sys
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +10,9 @@ import pandas as pd
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "classifiers"))
+sys.path.insert(0, str(Path(__file__).parent))
 
+from live_file import append_live  # noqa: E402
 from vibration_synthetic import write_dataset, synthetic_run  # noqa: E402
 
 from orchestrator.cli import main  # noqa: E402
@@ -39,26 +39,6 @@ def _drifting_rig() -> pd.DataFrame:
     return table
 
 
-def _write_live(table: pd.DataFrame, path: Path, rows_per_chunk: int, pause_s: float, snapshots: list):
-    def writer():
-        path.write_text(",".join(table.columns) + "\n")
-        for start in range(0, len(table), rows_per_chunk):
-            text = table.iloc[start:start + rows_per_chunk].to_csv(header=False, index=False)
-            with path.open("a") as f:  # a last line half written, completed by the next chunk
-                f.write(text[: len(text) // 2])
-                f.flush()
-                time.sleep(pause_s / 2)
-                f.write(text[len(text) // 2:])
-            time.sleep(pause_s / 2)
-            report = path.parent / "out" / "follow.json"
-            if report.exists():
-                snapshots.append(json.loads(report.read_text()))
-
-    thread = threading.Thread(target=writer)
-    thread.start()
-    return thread
-
-
 def test_appended_rows_are_read_once_and_a_half_line_waits(tmp_path):
     path = tmp_path / "live.csv"
     reader = AppendedRows(path)
@@ -79,7 +59,9 @@ def test_follow_reports_the_drift_and_keeps_follow_json_up_to_date(model, tmp_pa
     table = _drifting_rig()
     live, out = tmp_path / "live.csv", tmp_path / "out"
     snapshots, drift_calls, lines = [], [], []
-    thread = _write_live(table, live, 5000, 0.06, snapshots)
+    report = out / "follow.json"
+    thread = append_live(table, live, 5000, 0.06, split_lines=True,  # a last line half written, completed next
+                         after_chunk=lambda: report.exists() and snapshots.append(json.loads(report.read_text())))
 
     def on_drift(time_s, rows, condition, before):
         drift_calls.append((time_s, rows, condition, before))
@@ -148,9 +130,41 @@ def test_calibration_options_are_checked_before_any_work(model, tmp_path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "too small for 21 parameters" in err[0], err
     assert not (out / "follow.json").exists()
+    # the budget's minimum scales with the parameters asked: 17 evaluations for one, 22 for two
+    one = ["--recalibrate", "--parameters", "drillstring.bit_mu_c", "--max-idle", "0.1"]
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), *one, "--budget", "16"]) == 2
+    assert "too small for 1 parameters: at least 17 are needed" in capsys.readouterr().err
+    two = ["--parameters", "drillstring.bit_mu_c, drillstring.bit_mu_brk", "--budget", "21"]
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), *one[:1], *two]) == 2
+    assert "too small for 2 parameters: at least 22 are needed" in capsys.readouterr().err
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), "--recalibrate",
+                 "--parameters", "drillstring.bit_mu"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown parameter 'drillstring.bit_mu'" in err[0] and "bit_mu_c" in err[0], err
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out),
+                 "--parameters", "drillstring.bit_mu_c"]) == 2
+    assert "--parameters goes with --recalibrate" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), *one, "--budget", "17"]) == 0
+    assert json.loads((out / "follow.json").read_text())["rows"] == 100  # followed: too short for a window
+    out = tmp_path / "r2"
     assert main(["twin", "--input", str(path), "--model", str(model), "--out", str(out), "--calibrate",
                  "--calibration", str(tmp_path)]) == 2
     assert "give one of them" in capsys.readouterr().err
     assert main(["twin", "--input", str(path), "--model", str(model), "--out", str(out), "--budget", "300"]) == 2
     assert "--budget goes with --calibrate or --recalibrate" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_prior_after_a_drift_is_centred_on_the_rig_before_it_and_wide_enough_for_the_drift():
+    from orchestrator.calibration.result import Prior
+    from orchestrator.twin.follow import DRIFT_RANGE, drifted_prior
+
+    condition = Prior(0.30, 0.238, 0.368)  # SS-M's bit_mu_c
+    after = drifted_prior(condition, 0.268)
+    assert after.nominal == 0.268
+    assert after.low == pytest.approx(0.268 * (1 - DRIFT_RANGE)) and after.high == pytest.approx(0.268 * (1 + DRIFT_RANGE))
+    assert after.high > 1.3 * 0.29  # the truth after a 30 % rise from 0.29, calibrated 8 % low before it
+    wide = drifted_prior(Prior(-8.5, -9.01, -7.99), -8.6)  # never narrower than the condition's
+    assert (wide.low, wide.high) == pytest.approx((-8.6 * (1 + DRIFT_RANGE), -8.6 * (1 - DRIFT_RANGE)))
+    assert drifted_prior(Prior(1.0, 0.2, 1.8), 1.0).low == 0.2 and drifted_prior(Prior(1.0, 0.2, 1.8), 1.0).high == 1.8
