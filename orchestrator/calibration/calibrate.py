@@ -32,7 +32,7 @@ import pandas as pd
 from fmus.errors import InputError, close_names
 
 from .evaluation import Evaluator, Model
-from .posterior import Surrogate, local_weights, sample_posterior
+from .posterior import STEPS, Surrogate, local_weights, sample_posterior
 from .result import WEIGHT, Calibration, Estimate, Prior
 from .sensitivity import THRESHOLD, morris_design, morris_screening
 from .statistics import Statistic, scales
@@ -43,6 +43,9 @@ IDENTIFIED_WIDTH = 0.5
 ROUNDS = 3
 #: Rows of ``posterior.csv``.
 ENSEMBLE = 400
+#: emcee steps of a round before the last, whose draws only choose where to simulate next (the
+#: last round's, the reported posterior, run :data:`~.posterior.STEPS`).
+ROUND_STEPS = 6000
 #: Default statistic floor of a generic model: 0.1 % of the statistic's nominal magnitude.
 GENERIC_FLOOR = 1e-3
 
@@ -142,7 +145,7 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
         The calibration and the study behind it: ``"sensitivity"`` (mu* per parameter and
         statistic), ``"scale"``, ``"evaluations"``, ``"simulated"`` (the last round's statistics
         table), ``"plan"`` and ``"sampler"`` (per round: emcee's walkers, steps, acceptance
-        fraction and autocorrelation time, and the surrogate's degree).
+        fraction, autocorrelation time and the kept chain's length in it, and the surrogate's degree).
     """
     names = [p.name for p in parameters]
     if len(set(names)) != len(names):
@@ -206,8 +209,8 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
         surrogate.fit(u, y_all, w)
         sigma = np.sqrt(scale**2 + surrogate.residual_**2)
         sigma = sigma * misfit(surrogate, y_obs, sigma, draws)
-        draws, info = sample_posterior(surrogate, y_obs, sigma, seed + r,
-                                       start=None if r == 0 else draws[:200])
+        draws, info = sample_posterior(surrogate, y_obs, sigma, seed + r, start=None if r == 0 else draws[:200],
+                                       steps=STEPS if r == ROUNDS else ROUND_STEPS)
         sampler.append({**info, "degree": surrogate.degree_})
         if r == ROUNDS:
             break

@@ -4,8 +4,8 @@ Each evaluation costs seconds of co-simulation, so the posterior is not sampled 
 itself: pyabc's ABC-SMC needed about 4300 evaluations to bring three motor parameters within 1 %,
 which this surrogate does in 40 (``tests/benchmarks/bench_posterior_methods.py``).  Instead a
 ridge regression of every statistic on all calibrated parameters (scaled to ``[0, 1]`` over their
-priors) is fitted to the evaluations made so far, and emcee's affine-invariant ensemble samples
-the posterior it implies:
+priors) is fitted to the evaluations made so far, and emcee's ensemble sampler (its differential-
+evolution moves, :func:`sample_posterior`) samples the posterior it implies:
 
     log p(u | s) = -1/2 sum_j ((s_j - f_j(u)) / sigma_j)^2,  u in [0, 1]^d (the uniform prior),
 
@@ -37,7 +37,8 @@ class Surrogate:
     residual (with its degrees of freedom) is not an interpolation's zero.
 
     Fitted attributes end in ``_``: ``degree_`` (2 with the quadratic terms, else 1), ``dim_``
-    (columns of ``u``), ``residual_`` (weighted residual rms of each statistic, shape
+    (columns of ``u``), ``coef_`` and ``offset_`` (the regression: statistics are
+    ``features(u) @ coef_ + offset_``), ``residual_`` (weighted residual rms of each statistic, shape
     (n_statistics,)).
     """
 
@@ -61,7 +62,10 @@ class Surrogate:
         self.pairs_ = pairs if self.degree_ == 2 else pairs[:0]
         x = self._features(u)
         self.mean_ = np.average(y, axis=0, weights=w)
-        self.regression_ = Ridge(alpha=self.alpha).fit(x, y - self.mean_, sample_weight=w)
+        ridge = Ridge(alpha=self.alpha).fit(x, y - self.mean_, sample_weight=w)
+        # The sampler calls predict some 10^4 times a round: a matrix product, not Ridge.predict's checks.
+        self.coef_ = ridge.coef_.T
+        self.offset_ = ridge.intercept_ + self.mean_
         resid = y - self.predict(u)
         dof = max(n_eff - x.shape[1] - 1, 1.0)
         self.residual_ = np.sqrt(np.sum(w[:, None] * resid**2, axis=0) / w.sum() * n_eff / dof)
@@ -69,7 +73,7 @@ class Surrogate:
 
     def predict(self, u: np.ndarray) -> np.ndarray:
         """Statistics at ``u``, shape (n_points, n_statistics)."""
-        return self.regression_.predict(self._features(np.atleast_2d(u))) + self.mean_
+        return self._features(np.atleast_2d(u)) @ self.coef_ + self.offset_
 
 
 def log_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray):
@@ -84,35 +88,61 @@ def log_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray)
     return f
 
 
+def _logistic(z: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * z))  # 1 / (1 + exp(-z)) without overflow
+
+
+def _unbounded(logp):
+    """``logp`` of ``u`` in ``[0, 1]^d`` as a density of ``z = logit(u)``: the uniform prior's walls
+    move to infinity and the Jacobian ``prod u (1 - u)`` joins the density."""
+
+    def f(z):
+        u = _logistic(np.atleast_2d(z))
+        with np.errstate(divide="ignore"):  # u rounds to 0 or 1 far out: a zero density there
+            return logp(u) + np.sum(np.log(u) + np.log1p(-u), axis=1)
+
+    return f
+
+
+#: Default emcee steps of :func:`sample_posterior`.
+STEPS = 18000
+
+
 def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarray, seed: int,
-                     start: np.ndarray | None = None, steps: int = 6000, keep: int = 2000) -> tuple[np.ndarray, dict]:
+                     start: np.ndarray | None = None, steps: int = STEPS, keep: int = 2000) -> tuple[np.ndarray, dict]:
     """``keep`` draws of the posterior in ``[0, 1]^d``, ``d`` the surrogate's columns (emcee, burn-in
     of a third of ``steps`` dropped), and the sampler's diagnostics: ``walkers``, ``steps``, the mean
-    ``acceptance`` fraction and the largest integrated ``autocorrelation`` time over the parameters
-    [steps] (emcee's estimate on the kept part of the chain, which should be many of them long).
+    ``acceptance`` fraction, the largest integrated ``autocorrelation`` time over the parameters
+    [steps] (emcee's estimate on the kept part of the chain) and ``chain_taus``, the kept chain's
+    length in those times (emcee advises at least 50).
 
-    The default ``steps`` is for twenty-odd parameters against the prior's walls: there the stretch
-    move accepts about a tenth of its proposals and the autocorrelation time is some 400 steps
-    (on the BB-M rig's surrogate; 110 estimated from 1500 steps, which are too few to see it), so
-    the burn-in spans about five of them and the kept chain ten; that costs about 7 s per round."""
+    The walkers move in ``logit(u)``, where the prior's walls are gone (:func:`_unbounded`), by
+    emcee's differential-evolution moves (80 % DE, 20 % DE snooker, as emcee's documentation advises
+    for correlated targets): on the rigs' surrogates (21 parameters, most pressed against a wall or
+    along a ridge of two acting through their product) the plain stretch move on ``u`` accepted 8-9 %
+    of its proposals with an autocorrelation time of 420-440 steps, these moves accept 13-15 % with
+    130-250 steps, so the default ``steps`` keep 50-90 of them at about the same cost (walkers
+    ``2 d`` instead of ``4 d``)."""
     import emcee
 
     rng = np.random.default_rng(seed)
     dim = surrogate.dim_
-    walkers = max(4 * dim, 24)  # emcee's stretch move needs more than 2 * dim walkers
+    walkers = max(2 * dim, 16)  # DE proposes from pairs of other walkers: many more than dim are not needed
     logp = log_posterior(surrogate, observed, sigma)
     # Start the walkers at the best of a space-filling cloud, spread a little around it.
     cloud = rng.uniform(size=(4000, dim)) if start is None else np.vstack([start, rng.uniform(size=(2000, dim))])
     best = cloud[np.argsort(logp(cloud))[-walkers:]]
-    p0 = np.clip(best + 0.01 * rng.standard_normal(best.shape), 0.0, 1.0)
-    sampler = emcee.EnsembleSampler(walkers, dim, logp, vectorize=True)
+    p0 = np.clip(best + 0.01 * rng.standard_normal(best.shape), 1e-4, 1.0 - 1e-4)
+    moves = [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+    sampler = emcee.EnsembleSampler(walkers, dim, _unbounded(logp), vectorize=True, moves=moves)
     sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()  # reproducible moves
-    sampler.run_mcmc(p0, steps, progress=False)
-    chain = sampler.get_chain(discard=steps // 3, flat=True)
+    sampler.run_mcmc(np.log(p0 / (1.0 - p0)), steps, progress=False)
+    kept = sampler.get_chain(discard=steps // 3)
     # tol=0: the estimate is reported, not checked against the chain's length (the caller judges it)
-    tau = emcee.autocorr.integrated_time(sampler.get_chain(discard=steps // 3), tol=0)
+    tau = float(np.nanmax(emcee.autocorr.integrated_time(kept, tol=0)))
+    chain = _logistic(kept.reshape(-1, dim))
     info = {"walkers": walkers, "steps": steps, "acceptance": float(np.mean(sampler.acceptance_fraction)),
-            "autocorrelation": float(np.nanmax(tau))}
+            "autocorrelation": tau, "chain_taus": float(len(kept) / tau)}
     return chain[rng.choice(len(chain), size=min(keep, len(chain)), replace=False)], info
 
 
