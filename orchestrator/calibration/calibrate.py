@@ -144,8 +144,10 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
     (Calibration, dict)
         The calibration and the study behind it: ``"sensitivity"`` (mu* per parameter and
         statistic), ``"scale"``, ``"evaluations"``, ``"simulated"`` (the last round's statistics
-        table), ``"plan"`` and ``"sampler"`` (per round: emcee's walkers, steps, acceptance
-        fraction, autocorrelation time and the kept chain's length in it, and the surrogate's degree).
+        table), ``"plan"``, ``"sampler"`` (per round: emcee's walkers, steps, acceptance
+        fraction, autocorrelation time and the kept chain's length in it, and the surrogate's degree)
+        and the last round's ``"surrogate"`` (on ``u``, the parameters scaled to ``[0, 1]`` over
+        their priors), ``"sigma"`` (its distance's scales) and ``"observed"`` (the statistics it fits).
     """
     names = [p.name for p in parameters]
     if len(set(names)) != len(names):
@@ -249,4 +251,4 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
                          "evaluations": evaluator.count, "simulated_runs": evaluator.simulated,
                          "last_round": pd.DataFrame(y_last, columns=stat_names),
                          "last_values": pd.DataFrame(x_last, columns=names), "plan": spent,
-                         "sampler": sampler}
+                         "sampler": sampler, "surrogate": surrogate, "sigma": sigma, "observed": y_obs}
