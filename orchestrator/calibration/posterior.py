@@ -118,11 +118,11 @@ def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarr
 
     The walkers move in ``logit(u)``, where the prior's walls are gone (:func:`_unbounded`), by
     emcee's differential-evolution moves (80 % DE, 20 % DE snooker, as emcee's documentation advises
-    for correlated targets): on the rigs' surrogates (21 parameters, most pressed against a wall or
-    along a ridge of two acting through their product) the plain stretch move on ``u`` accepted 8-9 %
-    of its proposals with an autocorrelation time of 420-440 steps, these moves accept 13-15 % with
-    130-250 steps, so the default ``steps`` keep 50-90 of them at about the same cost (walkers
-    ``2 d`` instead of ``4 d``)."""
+    for correlated targets).  On the rigs' last-round surrogates (21 parameters, most pressed against
+    a wall or along a ridge of two acting through their product) the stretch move on ``u`` (84
+    walkers) accepted 8-9 % of its proposals with an autocorrelation time of 416-432 steps; these
+    moves (42 walkers) accept 14-20 % with 120-221 steps, so the default ``steps`` keep 54-100 of
+    them, for 15-20 CPU-s a round against the stretch move's 4 s for 6000 steps."""
     import emcee
 
     rng = np.random.default_rng(seed)
