@@ -121,8 +121,9 @@ def sample_posterior(surrogate: Surrogate, observed: np.ndarray, sigma: np.ndarr
     for correlated targets).  On the rigs' last-round surrogates (21 parameters, most pressed against
     a wall or along a ridge of two acting through their product) the stretch move on ``u`` (84
     walkers) accepted 8-9 % of its proposals with an autocorrelation time of 416-432 steps; these
-    moves (42 walkers) accept 14-20 % with 120-221 steps, so the default ``steps`` keep 54-100 of
-    them, for 15-20 CPU-s a round against the stretch move's 4 s for 6000 steps."""
+    moves (42 walkers) accept 15-20 % with 116-236 steps, so the default ``steps`` keep 51-104 of
+    them (``tests/benchmarks/bench_calibration.py``), for 15-20 CPU-s a round against the stretch
+    move's 4 s for 6000 steps."""
     import emcee
 
     rng = np.random.default_rng(seed)
