@@ -74,9 +74,12 @@ def fit_figure(calibration: Calibration, path: Path) -> None:
     plt.close(fig)
 
 
-def write_calibration(directory, calibration: Calibration, system, fixed: dict, study: dict | None = None) -> Path:
+def write_calibration(directory, calibration: Calibration, system, fixed: dict, study: dict | None = None,
+                      form: dict | None = None) -> Path:
     """Write ``calibration`` of ``system`` (whose ``fixed`` values the calibration did not change)
-    into ``directory``, all or none; returns the directory."""
+    into ``directory``, all or none; returns the directory.  ``study`` is kept under
+    ``"sensitivity"``, ``form`` (the segment count's choice, :meth:`.form.FormChoice.to_json`) under
+    ``"form"``."""
     from orchestrator.system.ssp import export_ssp, parameter_set
 
     d = check_output_dir(directory)
@@ -88,6 +91,8 @@ def write_calibration(directory, calibration: Calibration, system, fixed: dict, 
         doc = calibration.to_json()
         if study:
             doc["sensitivity"] = study
+        if form:
+            doc["form"] = form
         (tmp / CALIBRATION_JSON).write_text(json.dumps(doc, indent=2))
         calibration.samples.to_csv(tmp / POSTERIOR_CSV, index=False)
         values = merged_values(fixed, calibration)

@@ -148,33 +148,54 @@ DEFAULT_BUDGET = 240
 
 def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAULT_BUDGET,
                   duration: float | None = None, workers: int | None = None, scheduler: str | None = None,
-                  seed: int = 0, progress: bool = False, cache=None, n_segments: int | None = None,
+                  seed: int = 0, progress: bool = False, cache=None, n_segments=None,
                   source: dict | None = None):
     """Calibrate the rig that measured ``table`` (a checked measurement table) in ``scenario``'s condition.
 
     ``names`` chooses the parameters (default :func:`rig_parameters`); each evaluation simulates
-    ``duration`` [s] (default: the measurement's span).  Returns (calibration, study, model); the
-    model's ``values`` are the condition's operating point the calibration starts from.
+    ``duration`` [s] (default: the measurement's span).  ``n_segments`` is the model's form: None
+    (the system's), a segment count, or a tuple of candidate counts the measurement chooses among
+    (:mod:`.form`), whose evaluations are spent of ``budget``.  Returns (calibration, study, model);
+    the model's ``values`` are the condition's operating point the calibration starts from, and
+    ``study["form"]`` is the :class:`~.form.FormChoice` when candidates were given.
     """
     from orchestrator.system.spec import builtin_system
 
-    from .calibrate import calibrate, plan
+    from .calibrate import calibrate, minimum_budget, plan
     from .evaluation import Evaluator, default_cache
+    from .form import form_cost, score_forms
     from .statistics import STATISTICS
 
     system = system or builtin_system()
     observed = DrillstringStatistics(scenario.settle)(table)  # a table too short fails here, before any run
     parameters, left = rig_parameters(scenario, names)
-    plan(budget, len(parameters), True)
+    candidates = tuple(n_segments) if isinstance(n_segments, (tuple, list)) else None
+    spent_on_form = form_cost(candidates)
+    least = minimum_budget(len(parameters), True) + spent_on_form
+    if spent_on_form and budget < least:
+        raise InputError(f"a budget of {budget} evaluations is too small for {len(parameters)} parameters and "
+                         f"{len(candidates)} candidate forms: at least {least} are needed (--budget)")
+    plan(budget - spent_on_form, len(parameters), True)
     if duration is None:
         t = table["time"].to_numpy(float)
         duration = float(round(t[-1] - t[0], 6))
+    cache = default_cache() if cache is None else cache
+    choice, form_simulated = None, 0
+    if candidates is not None and len(candidates) == 1:
+        n_segments = candidates[0]
+    elif candidates is not None:
+        choice, form_simulated = score_forms(observed, scenario, system, parameters, duration, candidates, cache, workers,
+                             scheduler, seed, progress)
+        n_segments = choice.n_segments
     model = rig_model(system, scenario, parameters, duration, n_segments)
-    with Evaluator(model, cache=default_cache() if cache is None else cache, workers=workers, scheduler=scheduler,
-                   progress=progress, budget=budget) as ev:
-        calibration, study = calibrate(model, parameters, observed, budget, STATISTICS, ev, seed,
+    with Evaluator(model, cache=cache, workers=workers, scheduler=scheduler,
+                   progress=progress, budget=budget - spent_on_form) as ev:
+        calibration, study = calibrate(model, parameters, observed, budget - spent_on_form, STATISTICS, ev, seed,
                                        scenario.name, source)
     study["not_calibrated"] = left
+    study["evaluations"] += spent_on_form
+    study["simulated_runs"] += form_simulated
+    study["form"] = choice
     if n_segments is not None:
         from dataclasses import replace
 

@@ -33,6 +33,7 @@ def _calibrate(args) -> int:
 
     from classifiers.measurements import read_measurements
     from orchestrator.calibration.files import check_output_dir, write_calibration
+    from orchestrator.calibration.form import parse_segments, system_segments
     from orchestrator.calibration.rig import calibrate_rig
     from orchestrator.experiments.scenarios import check_seed, get_scenario
     from orchestrator.system.ssp import load_system
@@ -49,17 +50,22 @@ def _calibrate(args) -> int:
     table = read_measurements(Path(args.input))
     scenario = get_scenario(_condition(args, table))
     system = load_system(args.system)
+    segments = parse_segments(args.segments, system_segments(system))
     if args.duration is not None and not args.duration > scenario.settle:
         raise InputError(f"--duration {args.duration:g} s must exceed {scenario.name}'s settling time of {scenario.settle:g} s")
     t = table["time"].to_numpy(float)
     source = {"path": str(args.input), "sha256": file_sha256(args.input), "duration": float(t[-1] - t[0])}
     calibration, study, model = calibrate_rig(
         table, scenario, system, names, args.budget, args.duration, args.workers, args.scheduler, args.seed,
-        progress=sys.stderr.isatty(), n_segments=args.segments, source=source)
+        progress=sys.stderr.isatty(), n_segments=segments, source=source)
+    form = study["form"]
     write_calibration(args.out, calibration, system, model.values, {**study["sensitivity"],
-                      "not_calibrated": study["not_calibrated"], "evaluations": study["evaluations"]})
+                      "not_calibrated": study["not_calibrated"], "evaluations": study["evaluations"]},
+                      form.to_json() if form else None)
     print(f"{scenario.name}: {study['evaluations']} evaluations ({study['simulated_runs']} simulated, the rest "
           f"from the cache); fit distance {calibration.fit['distance']:.2f} (1 is the chaos noise)")
+    if form:
+        print(form.summary())
     print(f"{'parameter':36s} {'prior':>23s} {'median':>11s} {'5-95 %':>23s}  identifiable")
     for e in calibration.estimates:
         print(f"{e.name:36s} [{e.prior.low:10.4g},{e.prior.high:10.4g}] {e.median:11.5g} "
@@ -96,7 +102,10 @@ def register(subparsers) -> None:
     group.add_argument("--workers", type=int, metavar="K", help="local worker processes (default: one per core)")
     group.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the evaluations on this Dask cluster")
     p.add_argument("--duration", type=float, metavar="S", help="simulated seconds per evaluation (default: the measurement's span)")
-    p.add_argument("--segments", type=int, metavar="N", help="drillstring segments of the calibrated model (default: the system's)")
+    p.add_argument("--segments", metavar="N|N,M,...|auto",
+                   help="drillstring segments of the calibrated model: a count, candidate counts the measurement "
+                        "chooses among (the simplest within the chaos noise of the best fit, 4 evaluations each "
+                        "of the budget), or auto (the system's count, 4/3 and 5/3 of it) (default: the system's)")
     p.add_argument("--system", metavar="FILE.ssp", help="the system to calibrate (default: the built-in drillstring)")
     p.add_argument("--seed", type=int, default=0, help="seed of the designs, the evaluations' nuisance and the sampler (default 0)")
     p.set_defaults(handler=_calibrate)

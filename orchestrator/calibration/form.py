@@ -1,0 +1,162 @@
+"""The drillstring's form chosen from the measurement: its segment count, the paper's "appropriate
+complexity".
+
+A rig differs from any model in form, so the calibration may choose the segment count the
+measurement supports.  Each candidate form is simulated :data:`FORM_SEEDS` times at the
+condition's nominal values (the calibration has not run yet), with the same seeds for every form,
+and scored by the calibration's own distance: the root mean square over the statistics of
+``(median over seeds - measured) / scale``, the scale being the chaos spread over every form's
+seeds in quadrature with the statistic's floor (:func:`.statistics.scales`).  The distance's own
+uncertainty is its standard deviation over bootstrap resamples of the seeds.
+
+The rule (:func:`choose_form`): the forms whose distance is within :data:`WITHIN` standard errors of
+the best one cannot be told from it by the measurement, and of those the simplest (fewest segments)
+is chosen.  Forms coarser than the system's are not candidates of ``auto`` (:data:`AUTO`):
+the surface statistics hardly tell them apart, while the bending loads of the bit joint are far
+from a finer string's (``tests/benchmarks/bench_segment_form.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from fmus.errors import InputError
+
+#: Evaluations per candidate form (the same seeds for every form).
+FORM_SEEDS = 4
+#: A form is told apart from the best when its distance exceeds the best's by this many standard errors.
+WITHIN = 2.0
+#: Candidates of ``--segments auto``, as multiples of the system's own segment count.
+AUTO = (1.0, 4.0 / 3.0, 5.0 / 3.0)
+#: Bootstrap resamples of the seeds for a distance's standard error.
+RESAMPLES = 400
+
+
+def _segments_parameter():
+    from fmus.physics import ports
+
+    return next(p for c in ports.COMPONENTS if c.instance == "drillstring" for p in c.parameters
+                if p.name == "n_segments")
+
+
+def system_segments(system) -> int:
+    """``system``'s own drillstring segment count: its value, else the FMU's default."""
+    return int(system.values.get("drillstring", {}).get("n_segments", _segments_parameter().default))
+
+
+def parse_segments(text: str | None, default: int) -> tuple[int, ...] | None:
+    """``--segments``: None (the system's form), ``N``, a candidate list ``N,M,...`` or ``auto``
+    (:data:`AUTO` times ``default``, the system's count); a bad one is one InputError line."""
+    if text is None:
+        return None
+    low, high = int(_segments_parameter().low), int(_segments_parameter().high)
+    if text.strip() == "auto":
+        return tuple(sorted({int(round(a * default)) for a in AUTO if low <= round(a * default) <= high}))
+    out = []
+    for item in text.split(","):
+        try:
+            n = int(item)
+        except ValueError:
+            raise InputError(f"--segments {text!r}: give a segment count, a list N,M,... or auto") from None
+        if not low <= n <= high:
+            raise InputError(f"--segments {text!r}: a segment count is in [{low}, {high}], got {n}")
+        out.append(n)
+    if len(set(out)) != len(out):
+        raise InputError(f"--segments {text!r} names a form twice")
+    return tuple(sorted(out))
+
+
+def form_cost(candidates: tuple | None) -> int:
+    """Evaluations the form choice spends of the budget (none for one given form)."""
+    return FORM_SEEDS * len(candidates) if candidates and len(candidates) > 1 else 0
+
+
+@dataclass(frozen=True)
+class FormScore:
+    """One candidate form's score: its distance to the measurement and that distance's standard error."""
+
+    n_segments: int
+    distance: float
+    error: float
+    evaluations: int
+
+
+@dataclass(frozen=True)
+class FormChoice:
+    """The form chosen and every candidate's score."""
+
+    n_segments: int
+    scores: tuple
+    rule: str
+
+    def to_json(self) -> dict:
+        return {"n_segments": self.n_segments, "rule": self.rule,
+                "candidates": {str(s.n_segments): {k: v for k, v in asdict(s).items() if k != "n_segments"}
+                               for s in self.scores}}
+
+    def summary(self) -> str:
+        """One line: the choice and each candidate's distance."""
+        scores = ", ".join(f"{s.n_segments}: {s.distance:.2f} +- {s.error:.2f}" for s in self.scores)
+        return f"form: {self.n_segments} segments (distance per segment count {scores}; {self.rule})"
+
+
+def form_distances(y_obs: np.ndarray, simulated: dict, statistics: tuple, seed: int = 0) -> list[FormScore]:
+    """Each form's distance to ``y_obs`` (n_stats,) from its seeds' statistics ``simulated``
+    (``{n_segments: array (n_seeds, n_stats)}``), on one scale for all forms."""
+    from .statistics import scales
+
+    forms = sorted(simulated)
+    stacked = np.vstack([simulated[f] for f in forms])
+    pooled = np.sqrt(np.mean([simulated[f].var(axis=0, ddof=1) for f in forms], axis=0))
+    scale = scales(statistics, pooled, np.median(stacked, axis=0))
+    rng = np.random.default_rng([seed, 0xF0F])
+
+    def distance(y):
+        return float(np.sqrt(np.mean(((np.median(y, axis=0) - y_obs) / scale) ** 2)))
+
+    out = []
+    for f in forms:
+        y = simulated[f]
+        boot = [distance(y[rng.integers(0, len(y), len(y))]) for _ in range(RESAMPLES)]
+        out.append(FormScore(int(f), distance(y), float(np.std(boot, ddof=1)), len(y)))
+    return out
+
+
+def choose_form(scores: list) -> FormChoice:
+    """The simplest form whose distance is within :data:`WITHIN` standard errors of the best one's."""
+    best = min(scores, key=lambda s: s.distance)
+    close = [s for s in scores if s.distance - best.distance <= WITHIN * np.hypot(s.error, best.error)]
+    chosen = min(close, key=lambda s: s.n_segments)
+    if chosen is best:
+        rule = "the best distance" if len(close) == 1 else \
+            f"the best distance and the simplest of those within {WITHIN:g} standard errors of it"
+    else:
+        rule = (f"the simplest of the forms within {WITHIN:g} standard errors of the best "
+                f"({best.n_segments} segments): the measurement does not tell them apart")
+    return FormChoice(chosen.n_segments, tuple(scores), rule)
+
+
+def score_forms(table_statistics: dict, scenario, system, parameters: list, duration: float, candidates: tuple,
+                cache=None, workers: int | None = None, scheduler: str | None = None, seed: int = 0,
+                progress: bool = False) -> FormChoice:
+    """Simulate each of ``candidates`` (segment counts) :data:`FORM_SEEDS` times at ``parameters``'
+    nominal values and choose among them by :func:`choose_form`."""
+    from .evaluation import Evaluator
+    from .rig import rig_model
+    from .statistics import STATISTICS
+
+    names = list(table_statistics)
+    y_obs = np.array([table_statistics[n] for n in names], float)
+    nominal = {p.name: p.prior.nominal for p in parameters}
+    # unseen by the calibration's seeds (10**6 and up) and by scenario runs
+    seeds = [int(s) for s in np.random.default_rng([seed, 0xF02]).permutation(10**6)[:FORM_SEEDS] + 2 * 10**6]
+    simulated, runs = {}, 0
+    for n in candidates:
+        model = rig_model(system, scenario, parameters, duration, n)
+        with Evaluator(model, cache=cache, workers=workers, scheduler=scheduler, progress=progress,
+                       budget=FORM_SEEDS) as ev:
+            simulated[n] = ev([nominal] * FORM_SEEDS, seeds)[names].to_numpy(float)
+            runs += ev.simulated
+    return choose_form(form_distances(y_obs, simulated, STATISTICS, seed)), runs
