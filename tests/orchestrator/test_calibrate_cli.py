@@ -118,6 +118,10 @@ def test_calibrated_libcosim_ssp_runs_in_libcosim(calibrated):
     (["--input", "{root}/meas.csv", "--condition", "SS-M", "--parameters", "bit_mu_c"], "component.parameter"),
     (["--input", "{root}/meas.csv", "--condition", "SS-M", "--budget", "50"],
      "a budget of 50 evaluations is too small for 21 parameters: at least 117"),
+    (["--input", "{root}/meas.csv", "--condition", "SS-M", "--segments", "0"], "a segment count is in [2, 60], got 0"),
+    (["--input", "{root}/meas.csv", "--condition", "SS-M", "--segments", "x"], "--segments 'x': give a segment count"),
+    (["--input", "{root}/meas.csv", "--condition", "SS-M", "--budget", "125", "--segments", "auto"],
+     "a budget of 125 evaluations is too small for 21 parameters and 3 candidate forms: at least 129"),
     (["--input", "{root}/meas.csv", "--condition", "SS-Q"], "unknown scenario 'SS-Q'"),
     (["--input", "{root}/meas.csv"], "give --model MODEL"),
 ])
