@@ -11,9 +11,24 @@ uncertainty is its standard deviation over bootstrap resamples of the seeds.
 
 The rule (:func:`choose_form`): the forms whose distance is within :data:`WITHIN` standard errors of
 the best one cannot be told from it by the measurement, and of those the simplest (fewest segments)
-is chosen.  Forms coarser than the system's are not candidates of ``auto`` (:data:`AUTO`):
-the surface statistics hardly tell them apart, while the bending loads of the bit joint are far
-from a finer string's (``tests/benchmarks/bench_segment_form.py``).
+is chosen.
+
+What the measurement tells (``tests/benchmarks/bench_segment_form.py``, emulated 12-segment rigs
+re-simulated at their true values in 6 to 18 segments, 5 seeds each):
+
+* stick-slip and bit bounce (SS-M, BB-M): the form does not show.  The forms' median statistics
+  differ from the 9-segment ones by 0.05-0.21 scale units (rms), where the seed noise of such a
+  median difference is 0.8; their distances to the measurement agree within 0.05 (standard errors
+  0.1-0.4).  The excited loads do not depend on it either (Fz and Mz std within 4 % across forms),
+  only the bending moment, which is not excited there, does (+40 to +264 % at 6 segments, -28 to
+  -61 % at 12-18, against 9);
+* whirl (WH-L): the lateral band powers and kurtosis move by 1-3 scale units between forms, and the
+  loads with them (Fz std -52 % at 6 segments, +40 % at 15, against 9), so the form matters; at
+  the condition's nominal values the score is mixed with the rig's parameter offsets, though.
+
+Hence forms coarser than the system's are no candidates of ``auto`` (:data:`AUTO`): where the
+statistics cannot tell them apart the rule would pick them, and their bending loads are far from a
+finer string's.  And the calibration keeps the system's form unless asked (``--segments``).
 """
 
 from __future__ import annotations
