@@ -78,6 +78,9 @@ def _calibrate(args) -> int:
 
 
 def register(subparsers) -> None:
+    from fractions import Fraction
+
+    from orchestrator.calibration.form import AUTO, FORM_SEEDS
     from orchestrator.calibration.rig import DEFAULT_BUDGET
 
     p = subparsers.add_parser(
@@ -104,8 +107,10 @@ def register(subparsers) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="simulated seconds per evaluation (default: the measurement's span)")
     p.add_argument("--segments", metavar="N|N,M,...|auto",
                    help="drillstring segments of the calibrated model: a count, candidate counts the measurement "
-                        "chooses among (the simplest within the chaos noise of the best fit, 4 evaluations each "
-                        "of the budget), or auto (the system's count, 4/3 and 5/3 of it) (default: the system's)")
+                        f"chooses among (the simplest within the chaos noise of the best fit, {FORM_SEEDS} evaluations "
+                        f"each of the budget), or auto (the system's count times {', '.join(str(Fraction(a).limit_denominator(6)) for a in AUTO)}) "
+                        "(default: the system's: "
+                        "the statistics of stick-slip and bit bounce do not tell segment counts apart)")
     p.add_argument("--system", metavar="FILE.ssp", help="the system to calibrate (default: the built-in drillstring)")
     p.add_argument("--seed", type=int, default=0, help="seed of the designs, the evaluations' nuisance and the sampler (default 0)")
     p.set_defaults(handler=_calibrate)
