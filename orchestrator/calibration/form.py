@@ -22,9 +22,12 @@ re-simulated at their true values in 6 to 18 segments, 5 seeds each):
   0.1-0.4).  The excited loads do not depend on it either (Fz and Mz std within 4 % across forms),
   only the bending moment, which is not excited there, does (+40 to +264 % at 6 segments, -28 to
   -61 % at 12-18, against 9);
-* whirl (WH-L): the lateral band powers and kurtosis move by 1-3 scale units between forms, and the
-  loads with them (Fz std -52 % at 6 segments, +40 % at 15, against 9), so the form matters; at
-  the condition's nominal values the score is mixed with the rig's parameter offsets, though.
+* whirl (WH-L): at the condition's nominal values the lateral band powers and kurtosis move by 1-3
+  scale units between forms (4 seeds), and the loads with them (Fz std -52 % at 6 segments, +40 %
+  at 15, against 9); yet the emulated 12-segment rig, re-simulated at its true values, is not
+  singled out (distance 1.03 +- 0.07 in 9 segments, 1.10 +- 0.07 in 12, 1.12 +- 0.09 in 15: half
+  of its seeds fall out of whirl), and at nominal values the score mixes the form with the rig's
+  parameter offsets (15 segments chosen for it among 6-15).
 
 Hence forms coarser than the system's are no candidates of ``auto`` (:data:`AUTO`): where the
 statistics cannot tell them apart the rule would pick them, and their bending loads are far from a

@@ -184,8 +184,8 @@ def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAUL
     if candidates is not None and len(candidates) == 1:
         n_segments = candidates[0]
     elif candidates is not None:
-        choice, form_simulated = score_forms(observed, scenario, system, parameters, duration, candidates, cache, workers,
-                             scheduler, seed, progress)
+        choice, form_simulated = score_forms(observed, scenario, system, parameters, duration, candidates, cache,
+                                             workers, scheduler, seed, progress)
         n_segments = choice.n_segments
     model = rig_model(system, scenario, parameters, duration, n_segments)
     with Evaluator(model, cache=cache, workers=workers, scheduler=scheduler,
