@@ -62,7 +62,7 @@ def test_whirl_data_is_assigned_the_form_that_simulated_it():
         assert d[other] - d[truth] > 1.0, d
 
 
-@pytest.mark.slow  # a calibration of one parameter with two candidate forms: about 25 s of CPU
+@pytest.mark.slow  # a calibration of one parameter with two candidate forms: about 30 s of CPU
 def test_calibrate_writes_the_form_chosen_and_each_candidates_score(tmp_path, capsys):
     from orchestrator.calibration.result import read_calibration
     from orchestrator.cli import main
