@@ -15,6 +15,7 @@ nuisance: drawn per evaluation from its seed, as the chaos a measurement cannot 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from fmus.errors import InputError
@@ -55,6 +56,16 @@ def shifted_names() -> tuple:
     return tuple(f"{c}.{p}" for c, p in SHIFTED) + ("drillstring.cam_step",)
 
 
+#: Bounds a parameter cannot leave whatever a prior's width asks: a gear efficiency is at most 1.
+PHYSICAL_LIMITS = {"motor.eta": (0.0, 1.0)}
+
+
+def within_physical_limits(name: str, low: float, high: float) -> tuple[float, float]:
+    """``(low, high)`` cut to :data:`PHYSICAL_LIMITS` of ``name``."""
+    floor, ceiling = PHYSICAL_LIMITS.get(name, (-math.inf, math.inf))
+    return max(low, floor), min(high, ceiling)
+
+
 def parameter_prior(scenario, name: str) -> Prior | None:
     """The prior of ``name`` in ``scenario``'s condition; None when its value is zero (no relative
     range: the parameter is not calibrated, e.g. the cam step on a flat base)."""
@@ -74,9 +85,7 @@ def parameter_prior(scenario, name: str) -> Prior | None:
     if spec is None or name in shifted_names():
         ref = [base] if spec is None else [lows[0], highs[0]]
         lows.append(min(ref) - SHIFT * abs(min(ref))), highs.append(max(ref) + SHIFT * abs(max(ref)))
-    low, high = min(lows), max(highs)
-    if name == "motor.eta":
-        high = min(high, 1.0)
+    low, high = within_physical_limits(name, min(lows), max(highs))
     if not high > low:
         return None
     nominal = base if spec is None or "uniform" not in spec else 0.5 * (float(spec["uniform"][0]) + float(spec["uniform"][1]))
@@ -148,20 +157,24 @@ DEFAULT_BUDGET = 240
 
 def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAULT_BUDGET,
                   duration: float | None = None, workers: int | None = None, scheduler: str | None = None,
-                  seed: int = 0, progress: bool = False, cache=None, n_segments: int | None = None,
+                  seed: int = 0, progress: bool = False, cache=None, n_segments=None,
                   source: dict | None = None, priors: dict | None = None):
     """Calibrate the rig that measured ``table`` (a checked measurement table) in ``scenario``'s condition.
 
     ``names`` chooses the parameters (default :func:`rig_parameters`), ``priors``
     (``{"component.parameter": Prior}``) replaces the condition's prior of some of them (a
     recalibration after a drift searches around the rig's values before it); each evaluation
-    simulates ``duration`` [s] (default: the measurement's span).  Returns (calibration, study, model); the
-    model's ``values`` are the condition's operating point the calibration starts from.
+    simulates ``duration`` [s] (default: the measurement's span).  ``n_segments`` is the model's form: None
+    (the system's), a segment count, or a tuple of candidate counts the measurement chooses among
+    (:mod:`.form`), whose evaluations are spent of ``budget``.  Returns (calibration, study, model);
+    the model's ``values`` are the condition's operating point the calibration starts from, and
+    ``study["form"]`` is the :class:`~.form.FormChoice` when candidates were given.
     """
     from orchestrator.system.spec import builtin_system
 
-    from .calibrate import calibrate, plan
+    from .calibrate import calibrate, minimum_budget, plan
     from .evaluation import Evaluator, default_cache
+    from .form import form_cost, score_forms
     from .statistics import STATISTICS
 
     system = system or builtin_system()
@@ -171,16 +184,33 @@ def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAUL
         from dataclasses import replace
 
         parameters = [replace(p, prior=priors.get(p.name, p.prior)) for p in parameters]
-    plan(budget, len(parameters), True)
+    candidates = tuple(n_segments) if isinstance(n_segments, (tuple, list)) else None
+    spent_on_form = form_cost(candidates)
+    least = minimum_budget(len(parameters), True) + spent_on_form
+    if spent_on_form and budget < least:
+        raise InputError(f"a budget of {budget} evaluations is too small for {len(parameters)} parameters and "
+                         f"{len(candidates)} candidate forms: at least {least} are needed (--budget)")
+    plan(budget - spent_on_form, len(parameters), True)
     if duration is None:
         t = table["time"].to_numpy(float)
         duration = float(round(t[-1] - t[0], 6))
+    cache = default_cache() if cache is None else cache
+    choice, form_simulated = None, 0
+    if candidates is not None and len(candidates) == 1:
+        n_segments = candidates[0]
+    elif candidates is not None:
+        choice, form_simulated = score_forms(observed, scenario, system, parameters, duration, candidates, cache,
+                                             workers, scheduler, seed, progress)
+        n_segments = choice.n_segments
     model = rig_model(system, scenario, parameters, duration, n_segments)
-    with Evaluator(model, cache=default_cache() if cache is None else cache, workers=workers, scheduler=scheduler,
-                   progress=progress, budget=budget) as ev:
-        calibration, study = calibrate(model, parameters, observed, budget, STATISTICS, ev, seed,
+    with Evaluator(model, cache=cache, workers=workers, scheduler=scheduler,
+                   progress=progress, budget=budget - spent_on_form) as ev:
+        calibration, study = calibrate(model, parameters, observed, budget - spent_on_form, STATISTICS, ev, seed,
                                        scenario.name, source)
     study["not_calibrated"] = left
+    study["evaluations"] += spent_on_form
+    study["simulated_runs"] += form_simulated
+    study["form"] = choice
     if n_segments is not None:
         from dataclasses import replace
 

@@ -221,13 +221,17 @@ def _announce(event, state: dict, echo, on_drift, prognose, follower: Follower) 
         state["drifts"].append(entry)
 
 
-def drifted_prior(prior, before_median: float):
-    """The prior of a parameter after a drift: around its calibrated value before the drift, wide
-    enough for a drift of :data:`DRIFT_RANGE` of that value, and never narrower than the condition's."""
+def drifted_prior(name: str, prior, before_median: float):
+    """The prior of parameter ``name`` after a drift: around its calibrated value before the drift,
+    wide enough for a drift of :data:`DRIFT_RANGE` of that value, never narrower than the
+    condition's ``prior`` and within the parameter's physical limits."""
     from orchestrator.calibration.result import Prior
+    from orchestrator.calibration.rig import within_physical_limits
 
     half = DRIFT_RANGE * abs(before_median)
-    return Prior(before_median, min(prior.low, before_median - half), max(prior.high, before_median + half))
+    low, high = within_physical_limits(name, min(prior.low, before_median - half),
+                                       max(prior.high, before_median + half))
+    return Prior(before_median, low, high)
 
 
 def recalibrating(out_dir, budget: int, names: list | None = None, workers: int | None = None,
@@ -267,7 +271,7 @@ def recalibrating(out_dir, budget: int, names: list | None = None, workers: int 
                 return {}
             write_calibration(where / side, calibration, system, model.values, study.get("sensitivity"))
             fits[side] = {e.name: e for e in calibration.estimates}
-            priors = {e.name: drifted_prior(e.prior, e.median) for e in calibration.estimates}
+            priors = {e.name: drifted_prior(e.name, e.prior, e.median) for e in calibration.estimates}
         return {name: e.median for name, e in fits["after"].items()
                 if e.identifiable and not fits["before"][name].q05 <= e.median <= fits["before"][name].q95}
 

@@ -161,10 +161,13 @@ def test_the_prior_after_a_drift_is_centred_on_the_rig_before_it_and_wide_enough
     from orchestrator.twin.follow import DRIFT_RANGE, drifted_prior
 
     condition = Prior(0.30, 0.238, 0.368)  # SS-M's bit_mu_c
-    after = drifted_prior(condition, 0.268)
+    after = drifted_prior("drillstring.bit_mu_c", condition, 0.268)
     assert after.nominal == 0.268
     assert after.low == pytest.approx(0.268 * (1 - DRIFT_RANGE)) and after.high == pytest.approx(0.268 * (1 + DRIFT_RANGE))
     assert after.high > 1.3 * 0.29  # the truth after a 30 % rise from 0.29, calibrated 8 % low before it
-    wide = drifted_prior(Prior(-8.5, -9.01, -7.99), -8.6)  # never narrower than the condition's
+    wide = drifted_prior("motor.v", Prior(-8.5, -9.01, -7.99), -8.6)  # never narrower than the condition's
     assert (wide.low, wide.high) == pytest.approx((-8.6 * (1 + DRIFT_RANGE), -8.6 * (1 - DRIFT_RANGE)))
-    assert drifted_prior(Prior(1.0, 0.2, 1.8), 1.0).low == 0.2 and drifted_prior(Prior(1.0, 0.2, 1.8), 1.0).high == 1.8
+    kept = drifted_prior("drillstring.wob", Prior(1.0, 0.2, 1.8), 1.0)
+    assert kept.low == 0.2 and kept.high == 1.8
+    eta = drifted_prior("motor.eta", Prior(0.7, 0.56, 0.84), 0.8)  # 50 % above 0.8 would be an efficiency of 1.2
+    assert eta.low == pytest.approx(0.4) and eta.high == 1.0
