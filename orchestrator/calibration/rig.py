@@ -92,6 +92,16 @@ def parameter_prior(scenario, name: str) -> Prior | None:
     return Prior(float(nominal), float(low), float(high))
 
 
+def parameter_names(text: str | None) -> list[str] | None:
+    """The names of a ``--parameters`` list, ``a.b,c.d``; None when none was given."""
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise InputError("--parameters names no parameter")
+    return names
+
+
 def rig_parameters(scenario, names=None) -> tuple[list, list]:
     """The parameters to calibrate in ``scenario``'s condition and the names left out (zero value).
 

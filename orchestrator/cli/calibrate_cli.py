@@ -34,7 +34,7 @@ def _calibrate(args) -> int:
     from classifiers.measurements import read_measurements
     from orchestrator.calibration.files import check_output_dir, write_calibration
     from orchestrator.calibration.form import parse_segments, system_segments
-    from orchestrator.calibration.rig import calibrate_rig
+    from orchestrator.calibration.rig import calibrate_rig, parameter_names
     from orchestrator.experiments.scenarios import check_seed, get_scenario
     from orchestrator.system.ssp_read import load_system
 
@@ -44,9 +44,7 @@ def _calibrate(args) -> int:
         raise InputError(f"--budget must be a positive number of evaluations, got {args.budget}")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
-    names = [n.strip() for n in args.parameters.split(",") if n.strip()] if args.parameters else None
-    if args.parameters is not None and not names:
-        raise InputError("--parameters names no parameter")
+    names = parameter_names(args.parameters)
     table = read_measurements(Path(args.input))
     scenario = get_scenario(_condition(args, table))
     system = load_system(args.system)

@@ -134,11 +134,9 @@ def _twin(args) -> int:
         raise InputError("--calibrate goes with --input: with --follow, --recalibrate calibrates at a drift")
     if args.parameters is not None and not args.recalibrate:
         raise InputError("--parameters goes with --recalibrate")
-    names = None
-    if args.parameters is not None:
-        names = [n.strip() for n in args.parameters.split(",") if n.strip()]
-        if not names:
-            raise InputError("--parameters names no parameter")
+    from orchestrator.calibration.rig import parameter_names
+
+    names = parameter_names(args.parameters)
     if args.recalibrate:
         from orchestrator.calibration.calibrate import plan
         from orchestrator.calibration.rig import DEFAULT_BUDGET, rig_parameters
