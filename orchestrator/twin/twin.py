@@ -58,7 +58,8 @@ class TwinSettings:
     calibration: str | None = None   # calibration directory: prognose the calibrated rig
     calibrate: bool = False       # calibrate the rig on the measurement first (into the report's calibration/)
     budget: int | None = None     # co-simulations of that calibration (default: calibrate's)
-    life_draws: int = 15          # posterior parameter sets in the weighted ensemble (0: none); fewer may miss the rig's attractor
+    life_draws: int = 15          # posterior parameter sets in the weighted ensemble (0: none)
+    attractor_states: int = 48    # initial states searched at the posterior medians for the rig's attractor (loads only; 0: none)
     workers: int | None = None    # local processes for the life interval (default: one per core)
 
     def __post_init__(self):
@@ -70,6 +71,8 @@ class TwinSettings:
             raise InputError("--calibrate makes a calibration; --calibration DIR uses one: give one of them")
         if self.life_draws < 0 or self.life_draws == 1:
             raise InputError(f"--life-draws must be 0 (no interval) or at least 2, got {self.life_draws}")
+        if self.attractor_states < 0:
+            raise InputError(f"--attractor-states must be at least 0, got {self.attractor_states}")
         if self.workers is not None and self.workers < 1:
             raise InputError(f"--workers must be at least 1, got {self.workers}")
 
@@ -218,18 +221,38 @@ def _prognose(condition: str, settings: TwinSettings, overrides: dict | None) ->
             "label_by_truth": record["label_by_truth"], "surface_statistics": record["surface_statistics"]}
 
 
-def prognose_many(condition: str, jobs: list) -> list[dict]:
-    """:func:`_prognose` for each ``(settings, overrides)`` of ``jobs``, in local processes (the first
-    job's ``workers``, default one per core) when there are several; in order."""
+def _search(condition: str, settings: TwinSettings, overrides: dict | None) -> dict:
+    """One reconfigured run without its fatigue: its load amplitudes and surface statistics, what an
+    attractor search weighs (a worker's job, as :func:`_prognose`)."""
+    from .attractors import load_figures
+
+    loads, record, reused = load_history(condition, settings, overrides=overrides)
+    return {**load_figures(loads), "load_history_reused": reused, "label_by_truth": record["label_by_truth"],
+            "surface_statistics": record["surface_statistics"]}
+
+
+def prognose_many(condition: str, jobs: list, job=_prognose) -> list[dict]:
+    """``job`` (:func:`_prognose`, or :func:`_search` for no fatigue) for each ``(settings, overrides)``
+    of ``jobs``, in local processes (the first job's ``workers``, default one per core) when there are
+    several; in order."""
+    return run_many(condition, [(job, settings, o) for settings, o in jobs])
+
+
+def run_many(condition: str, jobs: list) -> list[dict]:
+    """Each ``(job, settings, overrides)`` of ``jobs`` (``job`` :func:`_prognose` or :func:`_search`),
+    as :func:`prognose_many` runs them; in order."""
     import multiprocessing as mp
     import os
     from concurrent.futures import ProcessPoolExecutor
 
-    workers = min(jobs[0][0].workers or os.cpu_count() or 1, len(jobs))
+    if not jobs:
+        return []
+    workers = min(jobs[0][1].workers or os.cpu_count() or 1, len(jobs))
     if workers <= 1:
-        return [_prognose(condition, settings, o) for settings, o in jobs]
+        return [job(condition, settings, o) for job, settings, o in jobs]
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        return list(pool.map(_prognose, [condition] * len(jobs), *zip(*jobs)))
+        futures = [pool.submit(job, condition, settings, o) for job, settings, o in jobs]
+        return [f.result() for f in futures]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -328,7 +351,8 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
                                  "calibrated" if c == calibration.condition else "calibrated, rig parameters only"}
             if c == condition:
                 write_table(loads, out / "loads.csv")
-                identified = {**member_figures(loads, life), "surface_statistics": record["surface_statistics"]}
+                identified = {**member_figures(loads, life), "surface_statistics": record["surface_statistics"],
+                              "label_by_truth": record["label_by_truth"]}
         calibrated = {"nominal_life_s": lives[condition], "calibration": None}
         if calibration is not None:
             calibrated = calibrated_prognosis(calibration, condition, settings, out, meas, identified)
@@ -353,23 +377,97 @@ def posterior_jobs(calibration, condition: str, settings: TwinSettings) -> list:
             for i, d in enumerate(calibration.draws(settings.life_draws, seed=settings.seed))]
 
 
-def weigh_ensemble(calibration, condition: str, members: list, measurement: pd.DataFrame | None) -> dict:
-    """:func:`~.attractors.ensemble_prognosis` of the calibrated rig's ``members`` against
-    ``measurement``'s surface statistics, on the calibration's scales (the members' own spread for a
-    calibration that keeps none). A measurement too short for the statistics, or a calibration made
-    in another condition (its scales and operating point are another measurement's), weighs the
-    members alike."""
+def attractor_jobs(calibration, condition: str, settings: TwinSettings) -> list:
+    """``settings.attractor_states`` jobs for :func:`prognose_many`: the calibrated rig in ``condition``
+    at its posterior medians, each from an initial state of its own (the seeds after the posterior
+    draws')."""
+    values = applicable(calibration.values(), calibration.condition, condition)
+    first = settings.seed + 1 + settings.life_draws
+    return [(replace(settings, seed=first + i), values) for i in range(settings.attractor_states)]
+
+
+def observed_statistics(calibration, condition: str, measurement: pd.DataFrame | None) -> tuple:
+    """What the calibrated rig's ensemble is weighed against: ``measurement``'s surface statistics and
+    their scales (the calibration's; None for the members' own spread, in a calibration that keeps
+    none). None for both when the members cannot be weighed: no measurement, one too short for the
+    statistics, or a calibration made in another condition (its scales and operating point are
+    another measurement's)."""
     from orchestrator.experiments.scenarios import get_scenario
 
+    if measurement is None or calibration.condition != condition:
+        return None, None
+    observed = surface_statistics(measurement, get_scenario(condition).settle)
+    if observed is None:
+        return None, None
+    scale = {k: v["scale"] for k, v in calibration.fit.items() if isinstance(v, dict) and "scale" in v}
+    return observed, (scale if set(observed) <= set(scale) else None)
+
+
+def weigh_ensemble(calibration, condition: str, members: list, measurement: pd.DataFrame | None) -> dict:
+    """:func:`~.attractors.ensemble_prognosis` of the calibrated rig's ``members`` against
+    ``measurement``'s :func:`observed_statistics` (alike where there are none)."""
     from .attractors import ensemble_prognosis
 
-    observed = None
-    if measurement is not None and calibration.condition == condition:
-        observed = surface_statistics(measurement, get_scenario(condition).settle)
-    scale = {k: v["scale"] for k, v in calibration.fit.items() if isinstance(v, dict) and "scale" in v}
-    if observed is not None and not set(observed) <= set(scale):
-        scale = None
-    return ensemble_prognosis(members, observed, scale or None)
+    return ensemble_prognosis(members, *observed_statistics(calibration, condition, measurement))
+
+
+def calibrated_ensemble(calibration, condition: str, settings: TwinSettings, measurement: pd.DataFrame | None,
+                        identified: dict | None, extra: list = ()) -> tuple[dict | None, list]:
+    """The calibrated rig's weighted ensemble, and the results of ``extra`` jobs run in its pool.
+
+    Its members: ``identified`` (the run at the posterior medians from ``settings.seed``, already
+    prognosed: its :data:`~.attractors.FIGURES` and surface statistics), ``settings.life_draws``
+    posterior draws and, when the members can be weighed (:func:`observed_statistics`, and runs
+    long enough for the statistics), an attractor search of ``settings.attractor_states`` initial
+    states at the posterior medians; each from an initial state of its own. Every member is first
+    run for its loads and surface statistics only and weighted against the measurement's
+    (:func:`~.attractors.ensemble_weights`); only the heaviest, holding
+    :data:`~.attractors.CARRIED` of the weight, get a fatigue prognosis
+    (:func:`~.attractors.carrying`). ``extra`` (``(job, settings, overrides)``, e.g. the nominal
+    rig's prognosis) shares the first pool.
+
+    Returns
+    -------
+    (dict or None, list)
+        The ensemble (None when it has no member beside ``identified``): ``"members"`` (each one's
+        figures, stress and life None where it got no fatigue prognosis, ``"seed"``, ``"kind"``:
+        medians, draw or search, ``"label_by_truth"``), the weights (:func:`~.attractors.ensemble_weights`),
+        the figures (:func:`~.attractors.ensemble_figures`), ``"draws"``, ``"searched"``,
+        ``"prognosed"`` (members with a fatigue prognosis) and ``"prognosed_weight"`` (their share
+        of the weight); and the ``extra`` results.
+    """
+    from orchestrator.calibration.statistics import MIN_SECONDS
+    from orchestrator.experiments.scenarios import get_scenario
+
+    from .attractors import FATIGUE_FIGURES, FIGURES, MAX_PROGNOSED, carrying, ensemble_figures, ensemble_weights
+
+    observed, scale = observed_statistics(calibration, condition, measurement)
+    weighable = observed is not None and settings.duration - get_scenario(condition).settle >= MIN_SECONDS
+    draws = posterior_jobs(calibration, condition, settings)
+    search = attractor_jobs(calibration, condition, settings) if weighable else []
+    jobs = draws + search
+    results = run_many(condition, list(extra) + [(_search, st, o) for st, o in jobs])
+    extras, runs = results[: len(extra)], results[len(extra):]
+    if not jobs:
+        return None, extras
+    kinds = ["draw"] * len(draws) + ["search"] * len(search)
+    members = [{**{k: r[k] for k in (*FIGURES[:3], "surface_statistics", "label_by_truth")},
+                **dict.fromkeys(FATIGUE_FIGURES), "seed": st.seed, "kind": kind}
+               for r, (st, _), kind in zip(runs, jobs, kinds)]
+    if identified:
+        members.insert(0, {**{k: identified[k] for k in (*FIGURES, "surface_statistics")},
+                           "label_by_truth": identified.get("label_by_truth"), "seed": settings.seed,
+                           "kind": "medians"})
+        jobs.insert(0, None)
+    weights = ensemble_weights(members, observed if weighable else None, scale)
+    carried = carrying(weights["weights"], most=max(MAX_PROGNOSED, 1 + len(draws)))
+    todo = [i for i in carried if members[i]["min_life_s"] is None]
+    for i, r in zip(todo, run_many(condition, [(_prognose, *jobs[i]) for i in todo])):
+        members[i].update({f: r[f] for f in FATIGUE_FIGURES})
+    prognosed = [i for i, m in enumerate(members) if m["min_life_s"] is not None]
+    return ({"members": members, **weights, **ensemble_figures(members, weights["weights"], weights["differences"]),
+             "draws": len(draws), "searched": len(search), "prognosed": len(prognosed), "fatigued_here": len(todo),
+             "prognosed_weight": float(sum(weights["weights"][i] for i in prognosed))}, extras)
 
 
 def calibrated_prognosis(calibration, condition: str, settings: TwinSettings, out: Path,
@@ -377,11 +475,11 @@ def calibrated_prognosis(calibration, condition: str, settings: TwinSettings, ou
     """What a calibrated twin adds to the prognosis: the life on the nominal rig, the ensemble's
     life interval, the parameter table and the fit figure (copied into ``out``).
 
-    The ensemble is ``identified`` (the run at the posterior medians, as :func:`run_twin` prognosed
-    it: its :data:`~.attractors.FIGURES` and surface statistics) and ``settings.life_draws``
-    posterior draws, each from an initial state of its own; every member is weighted by how well its
-    surface statistics match ``measurement``'s (:func:`~.attractors.ensemble_prognosis`, on the
-    calibration's scales), and the interval is the weighted 5-95 %.
+    The ensemble (:func:`calibrated_ensemble`) is ``identified`` (the run at the posterior medians,
+    as :func:`run_twin` prognosed it), ``settings.life_draws`` posterior draws and an attractor
+    search of ``settings.attractor_states`` initial states at the medians, weighted by how well each
+    member's surface statistics match ``measurement``'s (on the calibration's scales); the life is
+    the weighted median and the interval the weighted 5-95 %.
     """
     import time
 
@@ -394,28 +492,31 @@ def calibrated_prognosis(calibration, condition: str, settings: TwinSettings, ou
         warning = (f"the calibration was made in {calibration.condition}, the measurement is {condition}: only the "
                    f"rig's parameters are used, not its operating point; calibrate in {condition} for the rest")
         log.warning("%s", warning)
-    # The nominal rig's run and the posterior draws' runs share one pool: they are the twin's costly
-    # part. Each draw also starts from an initial state of its own (the seed's cam phase and lateral
-    # offset): the rig's motion has coexisting attractors (at SS-M's true parameters the std of Fz
-    # ranges over 8.8-21 N in 16 initial states, for as long as the runs last), which no calibration
-    # of parameters determines, but the surface statistics tell apart (the current's log std
-    # correlates with it at r = 0.99, tests/benchmarks/bench_attractors.py): the weights choose.
+    # The rig's motion has coexisting attractors, which no calibration of parameters determines: at
+    # SS-M's true parameters the std of Fz ranges over 8.8-21 N across initial states (cam phase,
+    # lateral offset), for as long as the runs last, but the surface statistics tell them apart (the
+    # current's log std correlates with it at r = 0.99, tests/benchmarks/bench_attractors.py). So the
+    # twin searches many initial states cheaply (loads only), the weights choose, and the fatigue,
+    # the costly part, is run only for the members that carry the weight. The nominal rig's run
+    # shares the first pool.
     t0 = time.monotonic()
-    draws = posterior_jobs(calibration, condition, settings)
-    nominal, *drawn = prognose_many(condition, [(settings, None)] + draws)
+    ensemble, (nominal,) = calibrated_ensemble(calibration, condition, settings, measurement, identified,
+                                               extra=[(_prognose, settings, None)])
     interval = None
-    if draws:
-        members = ([identified] if identified else []) + [{k: r[k] for k in (*FIGURES, "surface_statistics")}
-                                                          for r in drawn]
-        ensemble = weigh_ensemble(calibration, condition, members, measurement)
+    if ensemble is not None:
         life = ensemble["min_life_s"]
-        interval = {"q05_s": life["q05"], "median_s": life["median"], "q95_s": life["q95"], "draws": len(draws),
-                    "members": len(members), "lives_s": [m["min_life_s"] for m in members],
-                    "label_by_truth": [r["label_by_truth"] for r in drawn],
+        interval = {"q05_s": life["q05"], "median_s": life["median"], "q95_s": life["q95"],
+                    "draws": ensemble["draws"], "searched": ensemble["searched"],
+                    "members": len(ensemble["members"]), "prognosed": ensemble["prognosed"],
+                    "prognosed_weight": ensemble["prognosed_weight"],
+                    "lives_s": [m["min_life_s"] for m in ensemble["members"]],
+                    "label_by_truth": [m["label_by_truth"] for m in ensemble["members"]],
                     "weighted": ensemble["weighted"], "weights": ensemble["weights"],
                     "effective_members": ensemble["effective_members"], "distances": ensemble["distances"],
                     "figures": {f: ensemble[f] for f in FIGURES}}
-    cost = {"prognoses": 1 + len(draws), "wall_time_s": time.monotonic() - t0}
+    cost = {"prognoses": 1 + (ensemble["fatigued_here"] if ensemble else 0),
+            "runs": 1 + (ensemble["draws"] + ensemble["searched"] if ensemble else 0),
+            "wall_time_s": time.monotonic() - t0}
     fit = Path(settings.calibration) / FIT_FIGURE
     if fit.is_file():
         shutil.copyfile(fit, out / "calibration_fit.png")

@@ -50,6 +50,8 @@ sys.path[:0] = [str(ROOT)]
 EXCITED = 0.1
 CASES = ("SS-M", "BB-M", "WH-L")
 CHANNELS = ("Fz", "Mz", "bending")
+#: The calibrated ensemble's readings: as the twin makes it, its weights alone, and weighted alike.
+ENSEMBLES = ("weighted", "kernel", "alike")
 
 
 def amplitudes(loads, settle: float) -> dict:
@@ -110,41 +112,55 @@ def make_rig(case: str, seed: int, duration: float, folder: Path) -> bool:
 
 def prognose_case(case: str, folder: Path, calibration, args) -> dict:
     """One case's figures: the rig's true loads and life (from ``folder``'s rig files), the nominal
-    twin's, and the calibrated twin's ensemble (the run at the posterior medians and ``args.members``
-    posterior draws, each from an initial state of its own) as the twin prognoses it: weighted by
-    the members' surface statistics against the rig's measurement, and alike."""
+    twin's, and the calibrated twin's ensemble as the twin makes it
+    (:func:`orchestrator.twin.twin.calibrated_ensemble`: the run at the posterior medians,
+    ``args.members`` posterior draws and an attractor search of ``args.states`` initial states,
+    weighted by the members' surface statistics against the rig's measurement, the fatigue run for
+    the members that carry the weight), and that ensemble weighted alike; with the CPU time."""
     import multiprocessing as mp
+    import resource
     from concurrent.futures import ProcessPoolExecutor
 
     import pandas as pd
 
-    from orchestrator.twin.attractors import FIGURES, ensemble_prognosis
-    from orchestrator.twin.twin import (TwinSettings, applicable, load_history, posterior_jobs, prognose_many,
-                                        weigh_ensemble)
+    from orchestrator.twin.attractors import FIGURES, ensemble_figures
+    from orchestrator.twin.twin import (TwinSettings, _prognose, applicable, calibrated_ensemble, load_history,
+                                        run_many)
 
-    settings = TwinSettings(duration=args.duration, life_draws=args.members, workers=args.workers)
+    def cpu() -> float:
+        return sum(resource.getrusage(who).ru_utime + resource.getrusage(who).ru_stime
+                   for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+
+    settings = TwinSettings(duration=args.duration, life_draws=args.members, attractor_states=args.states,
+                            workers=args.workers)
     meas, true_loads = pd.read_csv(folder / "meas.csv"), pd.read_csv(folder / "loads.csv")
     speed = meas["rotary_speed"][meas["time"] >= settings.settle].mean()  # measured: what the asset's owner has
     nominal, nominal_record, _ = load_history(case, settings)
-    jobs = [(settings, applicable(calibration.values(), calibration.condition, case))]
-    results = prognose_many(case, jobs + posterior_jobs(calibration, case, settings))
-    members = [{k: r[k] for k in (*FIGURES, "surface_statistics")} for r in results]
+    t0, c0 = time.monotonic(), cpu()
+    medians = applicable(calibration.values(), calibration.condition, case)
+    identified, = run_many(case, [(_prognose, settings, medians)])
+    ensemble, _ = calibrated_ensemble(calibration, case, settings, meas, identified)
+    twin_cost = {"wall_s": time.monotonic() - t0, "cpu_s": cpu() - c0}
     truth = true_loads[true_loads["time"] >= settings.settle].reset_index(drop=True)
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as pool:
         lives = list(pool.map(life_job, [truth, nominal], [float(speed), nominal_record["mean_rotary_speed"]],
                               [settings] * 2))
     keep = ("min_life_s", "min_life_hours", "equivalent_stress_Pa")
-    weighted = weigh_ensemble(calibration, case, members, meas)
+    members = ensemble["members"]
+    alike = ensemble_figures(members, [1.0 / len(members)] * len(members))
+    kernel = ensemble_figures(members, ensemble["weights"])  # the weights alone, no regression adjustment
     return {"case": case, "rig_duration": float(true_loads["time"].iloc[-1]), "duration": args.duration,
-            "members": args.members, "calibrated_in": calibration.condition,
-            "nominal_label": nominal_record["label_by_truth"], "calibrated_label": results[0]["label_by_truth"],
-            "member_labels": [r["label_by_truth"] for r in results],
+            "members": args.members, "states": settings.attractor_states, "calibrated_in": calibration.condition,
+            "nominal_label": nominal_record["label_by_truth"], "calibrated_label": identified["label_by_truth"],
+            "member_labels": [m["label_by_truth"] for m in members],
             "truth": amplitudes(truth, 0.0), "nominal": amplitudes(nominal, 0.0),
-            "calibrated": {k: members[0][k] for k in CHANNELS},
+            "calibrated": {k: identified[k] for k in CHANNELS},
             **{f"{w}_life": {k: lives[j][k] for k in keep} for j, w in enumerate(("truth", "nominal"))},
-            "calibrated_life": {k: results[0][k] for k in keep},
-            "ensemble_members": [{k: m[k] for k in FIGURES} for m in members],
-            "weighted": weighted, "alike": ensemble_prognosis(members, None)}
+            "calibrated_life": {k: identified[k] for k in keep},
+            "ensemble_members": [{k: m[k] for k in (*FIGURES, "seed", "kind")} for m in members],
+            "weighted": {k: v for k, v in ensemble.items() if k not in ("members", "differences")},
+            "kernel": {**kernel, "effective_members": ensemble["effective_members"]},
+            "alike": {**alike, "effective_members": float(len(members))}, "twin_cost": twin_cost}
 
 
 def main(argv=None) -> int:
@@ -163,11 +179,22 @@ def main(argv=None) -> int:
                     help="length of the twin's reconfigured runs [s] (default 10, the twin's own)")
     ap.add_argument("--oracle", action="store_true",
                     help="calibrate each rig from its true parameters (rig.json); else WORK/CASE/calibration/")
-    ap.add_argument("--members", type=int, default=7,
-                    help="posterior draws of the calibrated twin's ensemble, beside its run at the medians (default 7)")
+    ap.add_argument("--members", type=int, default=None,
+                    help="posterior draws of the calibrated twin's ensemble, beside its run at the medians "
+                         "(default: the twin's, TwinSettings.life_draws)")
+    ap.add_argument("--states", type=int, default=None,
+                    help="initial states of the attractor search at the posterior medians "
+                         "(default: the twin's, TwinSettings.attractor_states)")
     ap.add_argument("--workers", type=int, default=2, help="processes for the runs and fatigue prognoses")
     args = ap.parse_args(argv)
     import json
+
+    from orchestrator.twin.twin import TwinSettings
+
+    if args.members is None:
+        args.members = TwinSettings().life_draws
+    if args.states is None:
+        args.states = TwinSettings().attractor_states
 
     from orchestrator.calibration.oracle import oracle_calibration
     from orchestrator.calibration.result import read_calibration
@@ -190,7 +217,8 @@ def main(argv=None) -> int:
                        else read_calibration(folder / "calibration"))
         done = folder / f"figures_{how}.json"
         row = json.loads(done.read_text()) if done.exists() else None
-        if row is None or row["duration"] != args.duration or row.get("members") != args.members:
+        if row is None or row["duration"] != args.duration or row.get("members") != args.members \
+                or row.get("states") != args.states:
             row = prognose_case(case, folder, calibration, args)
             write_json(row, done)
         rows.append(row)
@@ -212,7 +240,7 @@ def _ratio(twin: float, truth: float) -> str:
 def _figures(row: dict, which: str) -> dict:
     """``which``'s value of each figure (Fz, Mz, bending std, equivalent stress, life), and its 5-95 %
     interval for an ensemble."""
-    if which in ("weighted", "alike"):
+    if which in ENSEMBLES:
         e = row[which]
         return {f: (e[k]["median"], e[k]["q05"], e[k]["q95"]) for f, k in
                 zip((*CHANNELS, "stress", "life"), (*CHANNELS, "equivalent_stress_Pa", "min_life_s"))}
@@ -221,13 +249,18 @@ def _figures(row: dict, which: str) -> dict:
             "stress": (life["equivalent_stress_Pa"], None, None), "life": (life["min_life_s"], None, None)}
 
 
+def n_runs(row: dict) -> int:
+    """Runs in a case's calibrated ensemble."""
+    return len(row["ensemble_members"])
+
+
 def print_table(rows: list, how: str) -> None:
     print("| emulated rig (unseen seed) | twin | axial force std | torque std | bending std | equivalent stress "
           "on the critical plane | remaining life (twin / truth) |")
     print("|---|---|---|---|---|---|---|")
-    kinds = ("nominal", "calibrated", "weighted", "alike")
+    kinds = ("nominal", "calibrated", *ENSEMBLES)
     met = {k: [] for k in kinds}
-    inside = {k: [] for k in ("weighted", "alike")}
+    inside = {k: [] for k in ENSEMBLES}
     for row in rows:
         on = excited(row["truth"])
         truth = _figures(row, "truth")
@@ -250,9 +283,11 @@ def print_table(rows: list, how: str) -> None:
                 if lo is not None:
                     inside[which].append(hit)
             name = {"nominal": "nominal", "calibrated": f"{how} ({row['calibrated_in']}), run at the medians",
-                    "weighted": f"{how}, {row['members'] + 1} runs weighted by the surface statistics "
-                                f"({row['weighted']['effective_members']:.1f} effective)",
-                    "alike": f"{how}, {row['members'] + 1} runs weighted alike"}[which]
+                    "weighted": f"{how}, {n_runs(row)} runs weighted by the surface statistics "
+                                f"({row['weighted']['effective_members']:.1f} effective), amplitudes "
+                                f"regression-adjusted",
+                    "kernel": f"{how}, the same weights, no regression adjustment",
+                    "alike": f"{how}, {n_runs(row)} runs weighted alike"}[which]
             print(f"| {row['case']} ({row['rig_duration']:g} s) | {name} | {' | '.join(cells)} |")
     print()
     for row in rows:
@@ -260,9 +295,14 @@ def print_table(rows: list, how: str) -> None:
               f"{row['truth_life']['equivalent_stress_Pa'] / 1e6:.4g} MPa; true std Fz {row['truth']['Fz']:.4g} N, "
               f"Mz {row['truth']['Mz']:.4g} N.m, bending {row['truth']['bending']:.4g} N.m")
         if "ensemble_members" in row:
-            fz = [f"{m['Fz']:.3g}" for m in row["ensemble_members"]]
-            w = [f"{v:.2f}" for v in row["weighted"]["weights"]]
-            print(f"  members' Fz std [N] {', '.join(fz)}; weights {', '.join(w)}")
+            e, members = row["weighted"], row["ensemble_members"]
+            heavy = sorted(range(len(members)), key=lambda i: -e["weights"][i])[: e["prognosed"]]
+            print(f"  {n_runs(row)} runs (the medians' run, {e['draws']} posterior draws, {e['searched']} initial "
+                  f"states searched at the medians), {e['effective_members']:.1f} effective; fatigue for "
+                  f"{e['prognosed']} of them, holding {100 * e['prognosed_weight']:.1f} % of the weight; the twin's "
+                  f"part {row['twin_cost']['cpu_s']:.0f} CPU-s, {row['twin_cost']['wall_s']:.0f} s wall")
+            print("  heaviest members (kind, seed, weight, Fz std [N]): " + "; ".join(
+                f"{members[i]['kind']} {members[i]['seed']} {e['weights'][i]:.2f} {members[i]['Fz']:.3g}" for i in heavy))
     for which, ok in met.items():
         if ok:
             extra = (f"; the truth inside the 5-95 % interval in {sum(inside[which])} of {len(inside[which])}"

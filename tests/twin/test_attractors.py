@@ -62,3 +62,78 @@ def test_bad_shapes_are_refused():
         member_weights(np.zeros((3, 2)), np.zeros(3), np.ones(3))
     with pytest.raises(ValueError, match="needs members"):
         ensemble_prognosis([], None)
+
+
+def test_the_fatigue_goes_to_the_smallest_set_holding_the_weight():
+    from orchestrator.twin.attractors import carrying
+
+    w = [0.05, 0.5, 0.02, 0.3, 0.13]
+    assert carrying(w, 0.95) == [1, 3, 4, 0]  # 0.5 + 0.3 + 0.13 = 0.93 < 0.95: the 0.05 one is needed too
+    assert carrying(w, 0.8) == [1, 3]
+    assert carrying(w, 0.95, most=2) == [1, 3]
+    assert carrying(np.full(4, 0.25), 0.95) == [0, 1, 2, 3]
+
+
+def test_a_rare_attractor_found_by_a_large_search_keeps_the_weight(rng):
+    """64 members, 4 on the measurement's attractor: the tempering keeps at most a few members
+    effective, so the other 60 do not dilute them (a quarter of 64 would be 16 effective)."""
+    members, observed, scale = _two_attractors(rng, n_each=32)
+    members = members[:4] + members[32:]  # 4 on "a" (8 N), 32 on "b" (16 N) ...
+    members += _two_attractors(rng, n_each=28)[0][28:]  # ... and 28 more on "b"
+    for m in members[4:]:  # "b" 12 noise scales away, far beyond the other statistics' noise
+        m["surface_statistics"]["axial.log_p_low"] += 6.0
+    out = ensemble_prognosis(members, observed, scale)
+    assert len(members) == 64 and out["effective_members"] < 4.5
+    assert sum(out["weights"][:4]) > 0.9
+    # a quarter of the members kept effective would have spread the weight onto "b"
+    from orchestrator.twin.attractors import member_weights
+
+    names = [s.name for s in STATISTICS]
+    y = np.array([[m["surface_statistics"][n] for n in names] for m in members])
+    w = member_weights(y, np.array([observed[n] for n in names]), np.ones(len(names)), kept_most=np.inf)
+    assert sum(w[:4]) < 0.5
+    assert out["Fz"]["median"] == pytest.approx(8.0, rel=0.1)
+
+
+def _graded(rng, n=60, k=20):
+    """Members whose Fz std grows smoothly with one statistic (its log by 0.1 per unit), the rest of
+    the statistics noise; and a measurement whose statistic lies between members."""
+    names = [s.name for s in STATISTICS][:k]
+    x = rng.uniform(-6, 6, n)
+    members = []
+    for xi in x:
+        stats = dict(zip(names, rng.normal(size=k)))
+        stats[names[0]] = xi
+        members.append({"surface_statistics": stats, "Fz": 10 * np.exp(0.1 * xi), "Mz": 0.07, "bending": 3e-4,
+                        "equivalent_stress_Pa": 1e7, "min_life_s": 1e30})
+    observed = dict(zip(names, np.zeros(k)))
+    observed[names[0]] = 1.234
+    return members, observed, {nm: 1.0 for nm in names}, 10 * np.exp(0.1 * 1.234)
+
+
+def test_the_regression_adjustment_carries_the_members_to_the_measurement(rng):
+    from orchestrator.twin.attractors import ensemble_figures
+
+    members, observed, scale, truth = _graded(rng)
+    out = ensemble_prognosis(members, observed, scale)
+    assert out["Fz"]["adjusted"] and not out["min_life_s"]["adjusted"]
+    kernel = ensemble_figures(members, out["weights"])  # the weights alone
+    print(f"Fz: truth {truth:.3f}, adjusted {out['Fz']['median']:.3f}, weights alone {kernel['Fz']['median']:.3f}")
+    # the kernel's noise statistics blur its members over a wide neighbourhood: ~5 %; the fit is exact here
+    assert out["Fz"]["median"] == pytest.approx(truth, rel=0.005)
+    assert abs(kernel["Fz"]["median"] / truth - 1) > 0.02
+    assert out["Fz"]["q05"] <= truth <= out["Fz"]["q95"]
+    # too few members for the statistics: no adjustment
+    few = ensemble_prognosis(members[:30], observed, scale)
+    assert not few["Fz"]["adjusted"]
+
+
+def test_members_without_a_fatigue_prognosis_count_in_the_amplitudes_only(rng):
+    members, observed, scale = _two_attractors(rng)
+    for m in members[8:]:  # the far attractor's members got no fatigue prognosis
+        m["equivalent_stress_Pa"] = m["min_life_s"] = None
+    plain = ensemble_prognosis(members, None)
+    assert 9.0 < plain["Fz"]["median"] < 15.0  # all 16 members
+    assert plain["equivalent_stress_Pa"]["median"] == pytest.approx(8e6, rel=0.1)  # the first 8 only
+    with pytest.raises(ValueError, match="no member"):
+        ensemble_prognosis([{**members[8], "surface_statistics": None}], None)
