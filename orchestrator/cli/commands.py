@@ -148,7 +148,8 @@ def _twin(args) -> int:
                             geometry=args.geometry, material=args.material, calibration=args.calibration,
                             calibrate=args.calibrate, budget=args.budget,
                             workers=args.workers,
-                            **({} if args.life_draws is None else {"life_draws": args.life_draws}))
+                            **({} if args.life_draws is None else {"life_draws": args.life_draws}),
+                            **({} if args.attractor_states is None else {"attractor_states": args.attractor_states}))
     if args.follow:
         on_drift = None
         if args.recalibrate:
@@ -381,7 +382,12 @@ def register(subparsers) -> None:
                    help="with --calibration: posterior parameter sets propagated into the 5-95 %% life interval, "
                         "each one reconfigured run from an initial state of its own and one fatigue prognosis, "
                         "weighted by how well its surface statistics match the measurement's "
-                        "(default 15: with fewer the rig's attractor may be missing; 0: no interval)")
+                        "(default 15; 0: none)")
+    t.add_argument("--attractor-states", type=int, default=None, metavar="N",
+                   help="with --calibration: initial states searched at the posterior medians for the rig's attractor "
+                        "(the drillstring's motion has several for one set of parameters): each a reconfigured run "
+                        "for its loads and surface statistics only, weighed with the draws; the fatigue runs only for "
+                        "the members that hold 95 %% of the weight (default 48, about 1.4 CPU-s each for 12 s; 0: none)")
     t.add_argument("--workers", type=int, default=None,
                    help="with --calibration: local processes for the nominal run and the draws (default: one per core)")
     t.add_argument("--max-idle", type=float, default=None, help="with --follow: stop after this many seconds without new rows")

@@ -142,11 +142,18 @@ def _img(data: str, caption: str) -> str:
 def ensemble_words(band: dict) -> str:
     """What the calibrated rig's life interval is taken over, in words."""
     members = band.get("members", band["draws"])
+    searched = band.get("searched", 0)
     how = (f"weighted by how well their surface statistics match the measurement's, "
            f"{band['effective_members']:.1f} effective" if band.get("weighted") else
            "weighted alike (no surface statistics to weigh them by)")
-    return (f"{members} runs of the calibrated rig ({band['draws']} posterior draws, each from an initial state of its "
-            f"own{', and the posterior medians' if members > band['draws'] else ''}), {how}")
+    if "prognosed" in band and band["prognosed"] < members:
+        how += (f"; the fatigue run for the {band['prognosed']} holding "
+                f"{100 * band['prognosed_weight']:.0f} % of the weight")
+    if not searched:
+        return (f"{members} runs of the calibrated rig ({band['draws']} posterior draws, each from an initial state "
+                f"of its own{', and the posterior medians' if members > band['draws'] else ''}), {how}")
+    return (f"{members} runs of the calibrated rig, each from an initial state of its own: {band['draws']} posterior "
+            f"draws and {members - band['draws']} at the posterior medians (an attractor search), {how}")
 
 
 def calibration_section(prog: dict) -> list[str]:
@@ -163,7 +170,17 @@ def calibration_section(prog: dict) -> list[str]:
         parts.append(f" 5-95 % interval over {ensemble_words(band)}: <b>{band['q05_s'] / 3600:.4g} to "
                      f"{band['q95_s'] / 3600:.4g} h</b> (median {band['median_s'] / 3600:.4g} h, the life given above).")
     cost = prog["nominal_and_interval_cost"]
-    parts.append(f" The nominal run and the draws took {cost['wall_time_s']:.0f} s for {cost['prognoses']} prognoses.</p>")
+    if band and "figures" in band:
+        f = band["figures"]
+        parts.append(" Bit-joint load amplitudes over that ensemble (std after the start-up"
+                     + (", moved to the measurement's statistics by a regression adjustment" if f["Fz"].get("adjusted")
+                        else "") + "): " + ", ".join(
+                         f"{name} {f[k]['median']:.4g} {unit} (5-95 % {f[k]['q05']:.4g} to {f[k]['q95']:.4g})"
+                         for k, name, unit in (("Fz", "Fz", "N"), ("Mz", "Mz", "N.m"), ("bending", "bending", "N.m")))
+                     + ".")
+    runs = f"{cost['runs']} runs and " if "runs" in cost else ""
+    parts.append(f" The nominal run and the ensemble took {cost['wall_time_s']:.0f} s for {runs}{cost['prognoses']} "
+                 "fatigue prognoses.</p>")
     parts.append("<table><tr><th>parameter</th><th>unit</th><th>prior (nominal, range)</th><th>posterior median</th>"
                  "<th>5-95 %</th><th>identifiable</th></tr>")
     for p in cal["parameters"]:

@@ -14,9 +14,11 @@ simulation -> bit-joint load history -> remaining fatigue life, with a report.
 3. Each history goes through the fatigue model; the report gives the life of the identified
    condition, the posterior-weighted life (damage rates weighted by the posteriors) and the worst
    plausible life (the shortest among the plausible conditions). On a calibrated rig, also the
-   identified condition's life on the nominal rig and the 5-95 % life interval propagated from the
-   calibration's posterior (``life_draws`` parameter sets, each from an initial state of its own,
-   prognosed in parallel processes).
+   identified condition's life on the nominal rig and the 5-95 % life interval over an ensemble:
+   ``life_draws`` posterior parameter sets and an attractor search of ``attractor_states`` initial
+   states at the posterior medians, each run in parallel processes for its loads and surface
+   statistics, weighted by how well those match the measurement's; the fatigue is run only for the
+   members that carry the weight (:func:`calibrated_ensemble`).
 """
 
 from __future__ import annotations

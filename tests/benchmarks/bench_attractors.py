@@ -36,9 +36,11 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path[:0] = [str(ROOT)]
 
 
-def member(case: str, rig_dir: str, seed: int, duration: float) -> dict:
-    """One initial state's run at the rig's true parameters: statistics, halves, loads, stress (a worker's job)."""
-    from orchestrator.calibration.oracle import oracle_calibration
+def member(case: str, rig_dir: str, seed: int, duration: float, fatigue: bool = True, own: bool = False) -> dict:
+    """One initial state's run at the rig's true parameters: statistics, halves, loads and (with
+    ``fatigue``) stress and life (a worker's job). ``own`` runs the rig's own initial state (its
+    rig.json's cam phase and lateral offset) instead of ``seed``'s."""
+    from orchestrator.calibration.oracle import INITIAL_STATE, oracle_calibration
     from orchestrator.calibration.statistics import DrillstringStatistics
     from orchestrator.experiments.emulate import read_rig
     from orchestrator.experiments.run import run_scenario
@@ -46,7 +48,12 @@ def member(case: str, rig_dir: str, seed: int, duration: float) -> dict:
     from orchestrator.twin.twin import TwinSettings, joint_life
 
     scenario = get_scenario(case)
-    values = oracle_calibration(read_rig(Path(rig_dir) / "rig.json"), case).values()
+    rig = read_rig(Path(rig_dir) / "rig.json")
+    values = oracle_calibration(rig, case).values()
+    if own:
+        for name in INITIAL_STATE:
+            comp, _, param = name.partition(".")
+            values.setdefault(comp, {})[param] = rig[name]
     run = run_scenario(scenario, seed, duration, overrides=values)
     meas, settle = run.measurements, scenario.settle
     t = meas["time"].to_numpy()
@@ -55,7 +62,8 @@ def member(case: str, rig_dir: str, seed: int, duration: float) -> dict:
     halves = [DrillstringStatistics(0.0)(meas[(t >= a - 0.01) & (t <= b)].reset_index(drop=True))
               for a, b in ((settle, middle), (middle, duration))]
     loads = run.loads[run.loads["time"] >= settle].reset_index(drop=True)
-    life = joint_life(loads, float(meas["rotary_speed"][t >= settle].mean()), TwinSettings(duration=duration))
+    life = (joint_life(loads, float(meas["rotary_speed"][t >= settle].mean()), TwinSettings(duration=duration))
+            if fatigue else {"equivalent_stress_Pa": None, "min_life_s": None})
     return {"seed": seed, "label": run.label, "statistics": DrillstringStatistics(settle)(meas), "halves": halves,
             "amplitudes": amplitudes(loads), "equivalent_stress_Pa": life["equivalent_stress_Pa"],
             "min_life_s": life["min_life_s"]}
@@ -73,6 +81,8 @@ def main(argv=None) -> int:
     ap.add_argument("--case", required=True, help="condition the rig was emulated in")
     ap.add_argument("--states", type=int, default=16, help="initial states run (seeds 0..N-1)")
     ap.add_argument("--duration", type=float, default=12.0, help="length of each run [s] (the rig's, default 12)")
+    ap.add_argument("--no-fatigue", action="store_true",
+                    help="loads and statistics only (about 1.4 CPU-s a 12 s run): no stress or life per state")
     ap.add_argument("--workers", type=int, default=2, help="local processes")
     ap.add_argument("--out", type=Path, default=None,
                     help="JSON of the members (default RIG/attractors.json); reused when it has the states asked")
@@ -85,23 +95,29 @@ def main(argv=None) -> int:
     from orchestrator.calibration.statistics import DrillstringStatistics, STATISTICS
     from orchestrator.experiments.io import write_json
     from orchestrator.experiments.scenarios import get_scenario
-    from orchestrator.twin.attractors import member_weights, weighted_quantiles
+    from orchestrator.twin.attractors import ensemble_prognosis, member_weights, weighted_quantiles
 
+    fatigue = not args.no_fatigue
     out = args.out or args.rig / "attractors.json"
     doc = json.loads(out.read_text()) if out.exists() else None
-    if doc is None or len(doc["members"]) < args.states or doc["duration"] != args.duration:
+    if doc is None or len(doc["members"]) < args.states or doc["duration"] != args.duration \
+            or (fatigue and not doc.get("fatigue", True)):
         n = args.states
         with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as pool:
-            members = list(pool.map(member, [args.case] * n, [str(args.rig)] * n, range(n), [args.duration] * n))
-        doc = {"case": args.case, "duration": args.duration, "members": members}
+            own = pool.submit(member, args.case, str(args.rig), 0, args.duration, fatigue, True)
+            members = list(pool.map(member, [args.case] * n, [str(args.rig)] * n, range(n), [args.duration] * n,
+                                    [fatigue] * n))
+            doc = {"case": args.case, "duration": args.duration, "fatigue": fatigue, "members": members,
+                   "own": own.result()}
         write_json(doc, out)
     members = doc["members"][: args.states]
+    fatigue = all(m["equivalent_stress_Pa"] is not None for m in members)
     names = [s.name for s in STATISTICS]
     y = np.array([[m["statistics"][s] for s in names] for m in members])
     h1 = np.array([[m["halves"][0][s] for s in names] for m in members])
     h2 = np.array([[m["halves"][1][s] for s in names] for m in members])
     fz = np.array([m["amplitudes"]["Fz"] for m in members])
-    stress = np.array([m["equivalent_stress_Pa"] for m in members]) / 1e6
+    stress = np.array([m["equivalent_stress_Pa"] or np.nan for m in members], float) / 1e6
     # A half's noise is sqrt(2) times the whole record's (half the length); the difference of two halves sqrt(2) again.
     noise = np.sqrt(np.mean((h1 - h2) ** 2, axis=0) / 2) / np.sqrt(2)
     spread = y.std(axis=0, ddof=1)
@@ -120,30 +136,54 @@ def main(argv=None) -> int:
     for j, s in enumerate(names):
         print(f"| {s} | {r(y[:, j], fz):+.2f} | {r(y[:, j], stress):+.2f} | {r(h1[:, j], h2[:, j]):+.2f} | "
               f"{spread[j] / noise[j]:.2f} |")
+    print(f"Fz std over the states [N]: quantiles 5/25/50/75/95 % "
+          f"{np.round(np.quantile(fz, [0.05, 0.25, 0.5, 0.75, 0.95]), 2).tolist()}")
     # leave-one-out: weight the others by their statistics' distance to the held-out state's
     scale = np.sqrt(spread**2 + np.array([max(s.floor, s.relative * abs(v)) for s, v in zip(STATISTICS,
                                                                                            np.median(y, 0))]) ** 2)
-    err_w, err_u = {"Fz": [], "stress": []}, {"Fz": [], "stress": []}
+    keys = ("Fz", "stress") if fatigue else ("Fz",)
+    err_w, err_u, err_a = ({k: [] for k in keys} for _ in range(3))
+    figures = [{"surface_statistics": m["statistics"], **m["amplitudes"],
+                "equivalent_stress_Pa": m["equivalent_stress_Pa"] or 1.0, "min_life_s": m["min_life_s"] or 1.0}
+               for m in members]
     for i in range(len(members)):
         rest = [k for k in range(len(members)) if k != i]
         w = member_weights(y[rest], y[i], scale)
-        for key, v in (("Fz", fz), ("stress", stress)):
+        adjusted = ensemble_prognosis([figures[k] for k in rest], members[i]["statistics"],
+                                      dict(zip(names, scale)))
+        for key, v in (("Fz", fz), ("stress", stress))[: len(keys)]:
             err_w[key].append(weighted_quantiles(v[rest], w, [0.5])[0] / v[i] - 1)
             err_u[key].append(np.median(v[rest]) / v[i] - 1)
-    for key in ("Fz", "stress"):
-        print(f"leave-one-out {key}: rms error weighted {100 * np.sqrt(np.mean(np.square(err_w[key]))):.1f} %, "
-              f"unweighted {100 * np.sqrt(np.mean(np.square(err_u[key]))):.1f} %")
+        err_a["Fz"].append(adjusted["Fz"]["median"] / fz[i] - 1)
+
+    def rms(e):
+        return f"{100 * np.sqrt(np.mean(np.square(e))):.1f} %" if e else "n/a"
+
+    for key in keys:
+        print(f"leave-one-out {key}: rms error weighted {rms(err_w[key])}, unweighted {rms(err_u[key])}"
+              + (f", weighted and regression-adjusted {rms(err_a[key])}" if key == "Fz" else ""))
     rig_dir = args.rig
     if (rig_dir / "meas.csv").exists():
+        settle = get_scenario(args.case).settle
         meas = pd.read_csv(rig_dir / "meas.csv")
-        obs = DrillstringStatistics(get_scenario(args.case).settle)(meas)
+        obs = DrillstringStatistics(settle)(meas)
         y_obs = np.array([obs[s] for s in names])
-        truth = amplitudes(pd.read_csv(rig_dir / "loads.csv").query("time >= @get_scenario(@args.case).settle"))
+        true_loads = pd.read_csv(rig_dir / "loads.csv")
+        truth = amplitudes(true_loads[true_loads["time"] >= settle])
         w = member_weights(y, y_obs, scale)
         d = np.sqrt(np.mean(((y - y_obs) / scale) ** 2, axis=1))
-        print(f"rig: true Fz std {truth['Fz']:.3g} N; members' rms distance to its statistics "
-              f"{np.round(np.sort(d), 2).tolist()}; weighted median Fz {weighted_quantiles(fz, w, [0.5])[0]:.3g} N, "
-              f"unweighted {np.median(fz):.3g} N; effective members {1 / np.sum(w ** 2):.1f}")
+        adjusted = ensemble_prognosis(figures, obs, dict(zip(names, scale)))
+        near = np.abs(fz / truth["Fz"] - 1) <= 0.1
+        print(f"rig: true Fz std {truth['Fz']:.3g} N; {int(near.sum())} of {len(fz)} states within 10 % of it "
+              f"(seeds {np.flatnonzero(near).tolist()}); members' rms distance to its statistics "
+              f"{np.round(np.sort(d), 2)[:10].tolist()}...; weighted median Fz {weighted_quantiles(fz, w, [0.5])[0]:.3g} N, "
+              f"regression-adjusted {adjusted['Fz']['median']:.3g} N, unweighted {np.median(fz):.3g} N; "
+              f"effective members {1 / np.sum(w ** 2):.1f}")
+        if "own" in doc:
+            own = doc["own"]["amplitudes"]
+            print(f"rig's own initial state (its cam phase and lateral offset) at its true parameters: Fz std "
+                  f"{own['Fz']:.6g} N over {args.duration:g} s against the rig's {amplitudes(true_loads[(true_loads['time'] >= settle) & (true_loads['time'] <= args.duration)])['Fz']:.6g} N "
+                  "over the same span (the emulator's other draws, the DAQ's gain, offset and noise, do not feed back)")
     return 0
 
 

@@ -22,11 +22,16 @@ class was identified right in the issue's table), so no classifier is trained. T
 are ``WORK/CASE/loads.csv``; its speed for the fatigue model is the measured one.
 
 The calibrated twin is judged three ways: its run at the posterior medians (one initial state), and
-its ensemble as ``drilltwin twin --life-draws`` prognoses it (that run and ``--members`` posterior
-draws, each from an initial state of its own): weighted by how well each member's surface
-statistics match the rig's measurement (:mod:`orchestrator.twin.attractors`), and weighted alike.
-An ensemble's figure is its weighted median; the table also says whether the truth lies inside its
-weighted 5-95 % interval.
+its ensemble as ``drilltwin twin`` makes it (that run, ``--members`` posterior draws and an
+attractor search of ``--states`` initial states at the medians, each from an initial state of its
+own, run for their loads and surface statistics; :mod:`orchestrator.twin.attractors`): weighted by
+how well each member's surface statistics match the rig's measurement, the load amplitudes
+regression-adjusted to the measurement's statistics, the fatigue run for the members holding 95 %
+of the weight ("weighted"); the same weights without the adjustment ("kernel"); weighted alike
+("alike"; stress and life over the members with a fatigue prognosis). An ensemble's figure is its
+weighted median; the table also says whether the truth lies inside its weighted 5-95 % interval.
+Per case it prints the members searched, how many got a fatigue prognosis and the weight they hold,
+the heaviest members, and the CPU and wall time of the twin's part.
 
 Errors are twin / truth - 1; the life ratio is twin / truth. A channel counts as excited when the
 nominal stress amplitude it causes in the string (std of 4 Fz / (pi d^2), 16 Mz / (pi d^3),

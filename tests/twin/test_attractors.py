@@ -137,3 +137,14 @@ def test_members_without_a_fatigue_prognosis_count_in_the_amplitudes_only(rng):
     assert plain["equivalent_stress_Pa"]["median"] == pytest.approx(8e6, rel=0.1)  # the first 8 only
     with pytest.raises(ValueError, match="no member"):
         ensemble_prognosis([{**members[8], "surface_statistics": None}], None)
+
+
+def test_the_report_says_how_many_states_were_searched_and_how_many_carry_the_weight():
+    from orchestrator.twin.report import ensemble_words
+
+    band = {"draws": 15, "members": 64, "searched": 48, "prognosed": 7, "prognosed_weight": 0.962, "weighted": True,
+            "effective_members": 4.2}
+    assert ensemble_words(band) == ("64 runs of the calibrated rig, each from an initial state of its own: 15 posterior "
+                                    "draws and 49 at the posterior medians (an attractor search), weighted by how well "
+                                    "their surface statistics match the measurement's, 4.2 effective; the fatigue run "
+                                    "for the 7 holding 96 % of the weight")
