@@ -128,7 +128,7 @@ def prognose_case(case: str, folder: Path, calibration, args) -> dict:
 
     import pandas as pd
 
-    from orchestrator.twin.attractors import FIGURES, ensemble_figures
+    from orchestrator.twin.attractors import FIGURES
     from orchestrator.twin.twin import (TwinSettings, _prognose, applicable, calibrated_ensemble, load_history,
                                         run_many)
 
@@ -152,8 +152,6 @@ def prognose_case(case: str, folder: Path, calibration, args) -> dict:
                               [settings] * 2))
     keep = ("min_life_s", "min_life_hours", "equivalent_stress_Pa")
     members = ensemble["members"]
-    alike = ensemble_figures(members, [1.0 / len(members)] * len(members))
-    kernel = ensemble_figures(members, ensemble["weights"])  # the weights alone, no regression adjustment
     return {"case": case, "rig_duration": float(true_loads["time"].iloc[-1]), "duration": args.duration,
             "members": args.members, "states": settings.attractor_states, "calibrated_in": calibration.condition,
             "nominal_label": nominal_record["label_by_truth"], "calibrated_label": identified["label_by_truth"],
@@ -163,9 +161,21 @@ def prognose_case(case: str, folder: Path, calibration, args) -> dict:
             **{f"{w}_life": {k: lives[j][k] for k in keep} for j, w in enumerate(("truth", "nominal"))},
             "calibrated_life": {k: identified[k] for k in keep},
             "ensemble_members": [{k: m[k] for k in (*FIGURES, "seed", "kind")} for m in members],
-            "weighted": {k: v for k, v in ensemble.items() if k not in ("members", "differences")},
-            "kernel": {**kernel, "effective_members": ensemble["effective_members"]},
-            "alike": {**alike, "effective_members": float(len(members))}, "twin_cost": twin_cost}
+            "weighted": {k: v for k, v in ensemble.items() if k != "members"}, "twin_cost": twin_cost}
+
+
+def readings(row: dict) -> dict:
+    """``row`` with its ensemble's readings (:data:`ENSEMBLES`) computed from its members, weights
+    and scaled differences, as the twin computes them (a kept row is read the same way)."""
+    from orchestrator.twin.attractors import ensemble_figures
+
+    members, e = row["ensemble_members"], row["weighted"]
+    n = len(members)
+    # a row kept without the differences holds the weighted readings the twin made
+    weighted = {**e, **ensemble_figures(members, e["weights"], e["differences"])} if "differences" in e else e
+    return {**row, "weighted": weighted,
+            "kernel": {**e, **ensemble_figures(members, e["weights"])},
+            "alike": {**e, **ensemble_figures(members, [1.0 / n] * n), "effective_members": float(n)}}
 
 
 def main(argv=None) -> int:
@@ -226,7 +236,7 @@ def main(argv=None) -> int:
                 or row.get("states") != args.states:
             row = prognose_case(case, folder, calibration, args)
             write_json(row, done)
-        rows.append(row)
+        rows.append(readings(row))
         print(f"[{time.monotonic() - t0:5.0f} s] {case} done", flush=True)
     print()
     print_table(rows, how)
