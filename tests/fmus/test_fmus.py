@@ -1,6 +1,5 @@
 """The three FMUs: compliance, units and structure, state save/restore, two importers, bad input."""
 
-import math
 import os
 import re
 import shutil

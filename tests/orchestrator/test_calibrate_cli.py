@@ -2,7 +2,6 @@
 calibrated SSP runs in drilltwin and fmpy), and every bad input is one line, exit 2, DIR untouched."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -3,7 +3,6 @@ measurement, classification, reconfigured simulation, fatigue and the report."""
 
 import json
 import re
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
