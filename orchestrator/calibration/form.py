@@ -154,27 +154,3 @@ def choose_form(scores: list) -> FormChoice:
         rule = (f"the simplest of the forms within {WITHIN:g} standard errors of the best "
                 f"({best.n_segments} segments): the measurement does not tell them apart")
     return FormChoice(chosen.n_segments, tuple(scores), rule)
-
-
-def score_forms(table_statistics: dict, scenario, system, parameters: list, duration: float, candidates: tuple,
-                cache=None, workers: int | None = None, scheduler: str | None = None, seed: int = 0,
-                progress: bool = False) -> FormChoice:
-    """Simulate each of ``candidates`` (segment counts) :data:`FORM_SEEDS` times at ``parameters``'
-    nominal values and choose among them by :func:`choose_form`."""
-    from .evaluation import Evaluator
-    from .rig import rig_model
-    from .statistics import STATISTICS
-
-    names = list(table_statistics)
-    y_obs = np.array([table_statistics[n] for n in names], float)
-    nominal = {p.name: p.prior.nominal for p in parameters}
-    # unseen by the calibration's seeds (10**6 and up) and by scenario runs
-    seeds = [int(s) for s in np.random.default_rng([seed, 0xF02]).permutation(10**6)[:FORM_SEEDS] + 2 * 10**6]
-    simulated, runs = {}, 0
-    for n in candidates:
-        model = rig_model(system, scenario, parameters, duration, n)
-        with Evaluator(model, cache=cache, workers=workers, scheduler=scheduler, progress=progress,
-                       budget=FORM_SEEDS) as ev:
-            simulated[n] = ev([nominal] * FORM_SEEDS, seeds)[names].to_numpy(float)
-            runs += ev.simulated
-    return choose_form(form_distances(y_obs, simulated, STATISTICS, seed)), runs

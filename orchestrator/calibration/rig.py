@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from fmus.errors import InputError
 
 from .calibrate import Parameter
@@ -161,6 +163,31 @@ def rig_model(system, scenario, parameters: list, duration: float, n_segments: i
                  columns=tuple(s.name for s in MEASUREMENTS))
 
 
+def score_forms(table_statistics: dict, scenario, system, parameters: list, duration: float, candidates: tuple,
+                cache=None, workers: int | None = None, scheduler: str | None = None, seed: int = 0,
+                progress: bool = False):
+    """Simulate each of ``candidates`` (segment counts) :data:`FORM_SEEDS` times at ``parameters``'
+    nominal values and choose among them (:func:`.form.choose_form`): returns the
+    :class:`.form.FormChoice` and the number of runs simulated (not read from the cache)."""
+    from .evaluation import Evaluator
+    from .form import FORM_SEEDS, choose_form, form_distances
+    from .statistics import STATISTICS
+
+    names = list(table_statistics)
+    y_obs = np.array([table_statistics[n] for n in names], float)
+    nominal = {p.name: p.prior.nominal for p in parameters}
+    # unseen by the calibration's seeds (10**6 and up) and by scenario runs
+    seeds = [int(s) for s in np.random.default_rng([seed, 0xF02]).permutation(10**6)[:FORM_SEEDS] + 2 * 10**6]
+    simulated, runs = {}, 0
+    for n in candidates:
+        model = rig_model(system, scenario, parameters, duration, n)
+        with Evaluator(model, cache=cache, workers=workers, scheduler=scheduler, progress=progress,
+                       budget=FORM_SEEDS) as ev:
+            simulated[n] = ev([nominal] * FORM_SEEDS, seeds)[names].to_numpy(float)
+            runs += ev.simulated
+    return choose_form(form_distances(y_obs, simulated, STATISTICS, seed)), runs
+
+
 #: Default evaluations of a rig's calibration (about 10 CPU-minutes for a 30 s measurement).
 DEFAULT_BUDGET = 240
 
@@ -184,7 +211,7 @@ def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAUL
 
     from .calibrate import calibrate, minimum_budget, plan
     from .evaluation import Evaluator, default_cache
-    from .form import form_cost, score_forms
+    from .form import form_cost
     from .statistics import STATISTICS
 
     system = system or builtin_system()

@@ -14,7 +14,7 @@ bow; the same seeds for every form), without the DAQ.  Printed per form:
 * the std of Fz, Mz and the bending moment after the start-up against the rig's true loads.
 
 Then, per case, the choice ``drilltwin calibrate --segments`` makes among ``--forms`` at the
-condition's nominal values (:func:`orchestrator.calibration.form.score_forms`).
+condition's nominal values (:func:`orchestrator.calibration.rig.score_forms`).
 
     python tests/benchmarks/bench_segment_form.py --work /tmp/bench-cal [--cases SS-M,BB-M]
         [--forms 6,9,12,15,18] [--seeds 5] [--workers 2]
@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     ap.add_argument("--no-choice", action="store_true", help="skip the choice among the forms at nominal values")
     args = ap.parse_args(argv)
-    from orchestrator.calibration.form import score_forms
+    from orchestrator.calibration.rig import score_forms
     from orchestrator.calibration.rig import rig_parameters
     from orchestrator.calibration.statistics import DrillstringStatistics
     from orchestrator.experiments.scenarios import get_scenario

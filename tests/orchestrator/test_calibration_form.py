@@ -41,7 +41,7 @@ def test_whirl_data_is_assigned_the_form_that_simulated_it():
     """Co-simulated whirl data (WH-L, nominal values, no DAQ) at 6 and at 9 segments: each is assigned
     its own form among the two, by about two distance units (the lateral band powers move with the
     bending modes of the string)."""
-    from orchestrator.calibration.form import score_forms
+    from orchestrator.calibration.rig import score_forms
     from orchestrator.calibration.rig import rig_model, rig_parameters
     from orchestrator.calibration.statistics import DrillstringStatistics
     from orchestrator.experiments.scenarios import get_scenario
