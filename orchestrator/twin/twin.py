@@ -233,16 +233,10 @@ def _search(condition: str, settings: TwinSettings, overrides: dict | None) -> d
             "surface_statistics": record["surface_statistics"]}
 
 
-def prognose_many(condition: str, jobs: list, job=_prognose) -> list[dict]:
-    """``job`` (:func:`_prognose`, or :func:`_search` for no fatigue) for each ``(settings, overrides)``
-    of ``jobs``, in local processes (the first job's ``workers``, default one per core) when there are
-    several; in order."""
-    return run_many(condition, [(job, settings, o) for settings, o in jobs])
-
-
 def run_many(condition: str, jobs: list) -> list[dict]:
-    """Each ``(job, settings, overrides)`` of ``jobs`` (``job`` :func:`_prognose` or :func:`_search`),
-    as :func:`prognose_many` runs them; in order."""
+    """Each ``(job, settings, overrides)`` of ``jobs`` (``job`` :func:`_prognose`, or :func:`_search`
+    for no fatigue), in local processes (the first job's ``workers``, default one per core) when
+    there are several; in order."""
     import multiprocessing as mp
     import os
     from concurrent.futures import ProcessPoolExecutor
@@ -371,8 +365,8 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
 
 
 def posterior_jobs(calibration, condition: str, settings: TwinSettings) -> list:
-    """``settings.life_draws`` jobs for :func:`prognose_many`: posterior draws of the calibrated rig in
-    ``condition``, each from an initial state of its own (seeds after ``settings.seed``)."""
+    """``settings.life_draws`` ``(settings, overrides)`` pairs for :func:`calibrated_ensemble`:
+    posterior draws of the calibrated rig in ``condition``, each from an initial state of its own (seeds after ``settings.seed``)."""
     if not settings.life_draws:
         return []
     return [(replace(settings, seed=settings.seed + 1 + i), applicable(d, calibration.condition, condition))
@@ -380,8 +374,8 @@ def posterior_jobs(calibration, condition: str, settings: TwinSettings) -> list:
 
 
 def attractor_jobs(calibration, condition: str, settings: TwinSettings) -> list:
-    """``settings.attractor_states`` jobs for :func:`prognose_many`: the calibrated rig in ``condition``
-    at its posterior medians, each from an initial state of its own (the seeds after the posterior
+    """``settings.attractor_states`` ``(settings, overrides)`` pairs for :func:`calibrated_ensemble`:
+    the calibrated rig in ``condition`` at its posterior medians, each from an initial state of its own (the seeds after the posterior
     draws')."""
     values = applicable(calibration.values(), calibration.condition, condition)
     first = settings.seed + 1 + settings.life_draws
