@@ -5,8 +5,10 @@
 unit, its prior (uniform on ``[low, high]`` around the nominal value), the posterior ``median``,
 ``q05`` and ``q95``, and ``identifiable`` (whether the sensitivity study found the measurement's
 statistics to determine it; an undetermined parameter keeps its prior spread). Beside them: the
-condition calibrated in, the drillstring's segment count chosen, the fit quality and the input's
-hash. ``DIR/posterior.csv`` is the posterior ensemble, one row per parameter set with its weight:
+condition calibrated in, the drillstring's segment count chosen, the acquisition chain the
+measurement went through (``"daq"`` or ``"none"``, whose floors its statistics took; absent in a
+calibration written before chains were named, which was a DAQ measurement's), the fit quality and
+the input's hash. ``DIR/posterior.csv`` is the posterior ensemble, one row per parameter set with its weight:
 what the twin propagates into the life interval.
 """
 
@@ -89,6 +91,7 @@ class Calibration:
     fit: dict
     n_segments: int | None = None
     source: dict = field(default_factory=dict)   # the measurement: path, sha256, duration
+    acquisition: str | None = None   # a rig's: the chain its measurement went through (statistics.ACQUISITIONS)
 
     def __post_init__(self):
         names = [e.name for e in self.estimates]
@@ -126,7 +129,7 @@ class Calibration:
 
     def to_json(self) -> dict:
         return {"format": FORMAT, "version": FORMAT_VERSION, "condition": self.condition,
-                "n_segments": self.n_segments, "source": self.source,
+                "n_segments": self.n_segments, "source": self.source, "acquisition": self.acquisition,
                 "parameters": {e.name: {"unit": e.unit, "prior": asdict(e.prior), "median": e.median,
                                         "q05": e.q05, "q95": e.q95, "identifiable": e.identifiable}
                                for e in self.estimates},
@@ -160,7 +163,7 @@ def read_calibration(directory) -> Calibration:
                           for name, e in doc["parameters"].items())
         samples = pd.read_csv(d / doc.get("samples", POSTERIOR_CSV))
         return Calibration(doc["condition"], estimates, samples, doc.get("fit", {}),
-                           doc.get("n_segments"), doc.get("source", {}))
+                           doc.get("n_segments"), doc.get("source", {}), doc.get("acquisition"))
     except InputError:
         raise
     except (OSError, ValueError, KeyError, TypeError) as exc:

@@ -25,7 +25,7 @@ from fmus.errors import InputError
 from .calibrate import Parameter
 from .evaluation import Model
 from .result import Prior, split_name
-from .statistics import DrillstringStatistics
+from .statistics import DEFAULT_ACQUISITION, DrillstringStatistics, statistics_table
 
 #: Relative prior half-width of a physical parameter (the emulator's largest shift).
 SHIFT = 0.15
@@ -146,10 +146,12 @@ class ScenarioNuisance:
         return nested({k: v for k, v in flat.items() if k in self.scenario.variation and k not in self.parameters})
 
 
-def rig_model(system, scenario, parameters: list, duration: float, n_segments: int | None = None) -> Model:
+def rig_model(system, scenario, parameters: list, duration: float, n_segments: int | None = None,
+              acquisition: str = DEFAULT_ACQUISITION) -> Model:
     """The drillstring model of ``scenario``'s condition: its surface measurements recorded for
-    ``duration`` [s] and reduced by :class:`DrillstringStatistics`, the scenario's operating values
-    under the calibrated ones (``n_segments`` sets the model's form)."""
+    ``duration`` [s] and reduced by :class:`DrillstringStatistics` with the floors of the
+    measurement's ``acquisition`` chain, the scenario's operating values under the calibrated ones
+    (``n_segments`` sets the model's form)."""
     from fmus.signals import MEASUREMENTS
 
     from .result import nested
@@ -158,20 +160,19 @@ def rig_model(system, scenario, parameters: list, duration: float, n_segments: i
     if n_segments is not None:
         values.setdefault("drillstring", {})["n_segments"] = int(n_segments)
     record = tuple(s.name if s.name in system.outputs else s.source for s in MEASUREMENTS)
-    return Model(system, record, DrillstringStatistics(scenario.settle), float(duration), values,
+    return Model(system, record, DrillstringStatistics(scenario.settle, acquisition), float(duration), values,
                  ScenarioNuisance(scenario, tuple(p.name for p in parameters)),
                  columns=tuple(s.name for s in MEASUREMENTS))
 
 
 def score_forms(table_statistics: dict, scenario, system, parameters: list, duration: float, candidates: tuple,
                 cache=None, workers: int | None = None, scheduler: str | None = None, seed: int = 0,
-                progress: bool = False):
+                progress: bool = False, acquisition: str = DEFAULT_ACQUISITION):
     """Simulate each of ``candidates`` (segment counts) :data:`FORM_SEEDS` times at ``parameters``'
     nominal values and choose among them (:func:`.form.choose_form`): returns the
     :class:`.form.FormChoice` and the number of runs simulated (not read from the cache)."""
     from .evaluation import Evaluator
     from .form import FORM_SEEDS, choose_form, form_distances
-    from .statistics import STATISTICS
 
     names = list(table_statistics)
     y_obs = np.array([table_statistics[n] for n in names], float)
@@ -180,12 +181,12 @@ def score_forms(table_statistics: dict, scenario, system, parameters: list, dura
     seeds = [int(s) for s in np.random.default_rng([seed, 0xF02]).permutation(10**6)[:FORM_SEEDS] + 2 * 10**6]
     simulated, runs = {}, 0
     for n in candidates:
-        model = rig_model(system, scenario, parameters, duration, n)
+        model = rig_model(system, scenario, parameters, duration, n, acquisition)
         with Evaluator(model, cache=cache, workers=workers, scheduler=scheduler, progress=progress,
                        budget=FORM_SEEDS) as ev:
             simulated[n] = ev([nominal] * FORM_SEEDS, seeds)[names].to_numpy(float)
             runs += ev.simulated
-    return choose_form(form_distances(y_obs, simulated, STATISTICS, seed)), runs
+    return choose_form(form_distances(y_obs, simulated, statistics_table(acquisition), seed)), runs
 
 
 #: Default evaluations of a rig's calibration (about 10 CPU-minutes for a 30 s measurement).
@@ -195,7 +196,7 @@ DEFAULT_BUDGET = 240
 def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAULT_BUDGET,
                   duration: float | None = None, workers: int | None = None, scheduler: str | None = None,
                   seed: int = 0, progress: bool = False, cache=None, n_segments=None,
-                  source: dict | None = None, priors: dict | None = None):
+                  source: dict | None = None, priors: dict | None = None, acquisition: str = DEFAULT_ACQUISITION):
     """Calibrate the rig that measured ``table`` (a checked measurement table) in ``scenario``'s condition.
 
     ``names`` chooses the parameters (default :func:`rig_parameters`), ``priors``
@@ -203,7 +204,9 @@ def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAUL
     recalibration after a drift searches around the rig's values before it); each evaluation
     simulates ``duration`` [s] (default: the measurement's span).  ``n_segments`` is the model's form: None
     (the system's), a segment count, or a tuple of candidate counts the measurement chooses among
-    (:mod:`.form`), whose evaluations are spent of ``budget``.  Returns (calibration, study, model);
+    (:mod:`.form`), whose evaluations are spent of ``budget``.  ``acquisition`` names the chain the
+    measurement went through (:data:`.statistics.ACQUISITIONS`), whose floors the statistics, the
+    measurement's and every evaluation's, take; the calibration records it.  Returns (calibration, study, model);
     the model's ``values`` are the condition's operating point the calibration starts from, and
     ``study["form"]`` is the :class:`~.form.FormChoice` when candidates were given.
     """
@@ -212,10 +215,10 @@ def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAUL
     from .calibrate import calibrate, minimum_budget, plan
     from .evaluation import Evaluator, default_cache
     from .form import form_cost
-    from .statistics import STATISTICS
 
     system = system or builtin_system()
-    observed = DrillstringStatistics(scenario.settle)(table)  # a table too short fails here, before any run
+    statistics = DrillstringStatistics(scenario.settle, acquisition)  # an unknown chain fails here
+    observed = statistics(table)  # a table too short fails here, before any run
     parameters, left = rig_parameters(scenario, names)
     if priors:
         from dataclasses import replace
@@ -237,19 +240,20 @@ def calibrate_rig(table, scenario, system=None, names=None, budget: int = DEFAUL
         n_segments = candidates[0]
     elif candidates is not None:
         choice, form_simulated = score_forms(observed, scenario, system, parameters, duration, candidates, cache,
-                                             workers, scheduler, seed, progress)
+                                             workers, scheduler, seed, progress, acquisition)
         n_segments = choice.n_segments
-    model = rig_model(system, scenario, parameters, duration, n_segments)
+    model = rig_model(system, scenario, parameters, duration, n_segments, acquisition)
     with Evaluator(model, cache=cache, workers=workers, scheduler=scheduler,
                    progress=progress, budget=budget - spent_on_form) as ev:
-        calibration, study = calibrate(model, parameters, observed, budget - spent_on_form, STATISTICS, ev, seed,
-                                       scenario.name, source)
+        calibration, study = calibrate(model, parameters, observed, budget - spent_on_form,
+                                       statistics_table(acquisition), ev, seed, scenario.name, source)
     study["not_calibrated"] = left
     study["evaluations"] += spent_on_form
     study["simulated_runs"] += form_simulated
     study["form"] = choice
-    if n_segments is not None:
-        from dataclasses import replace
+    from dataclasses import replace
 
+    calibration = replace(calibration, acquisition=acquisition)
+    if n_segments is not None:
         calibration = replace(calibration, n_segments=int(n_segments))
     return calibration, study, model

@@ -5,11 +5,18 @@ initial bow) part sample by sample within a few turns, yet their distributions a
 So the calibration compares distributions and spectra, never samples.  Every statistic is computed
 after the start-up transient (the scenario's ``settle``) on the channel band-limited to the
 classifier's feature band (0-100 Hz at 500 Hz, :func:`classifiers.features.band_limited`), which
-removes what the acquisition chain adds above it (sample rate, anti-alias filter).  The white noise
-of the chain is read from the recording's top band (:func:`classifiers.features.white_noise_rms`)
+removes what the acquisition chain adds above it (sample rate, anti-alias filter).
+
+What else the chain leaves uncertain depends on which chain the measurement went through
+(:data:`ACQUISITIONS`).  Through the paper's DAQ (``"daq"``, :mod:`classifiers.daq`), the white
+noise of the chain is read from the recording's top band (:func:`classifiers.features.white_noise_rms`)
 and its in-band share taken out of every variance, a fixed floor of one 12-bit step put in
-(:data:`FLOOR_RMS`): an amplitude below the floor is not told apart from quantisation.  A signed
-acceleration's mean carries only its sensor's offset and is no statistic.
+(:func:`floor_rms`): an amplitude below the floor is not told apart from quantisation; and each
+statistic's distance has a scale of at least what the chain's gain error and steps leave uncertain
+(:data:`STATISTICS`).  A record with no chain (``"none"``: simulated, as the recovery test's) has
+no noise to take out, and its floors are at the numerical level only (:data:`NUMERICAL_RESOLUTION`):
+there an axial vibration far below one DAQ step still tells the weight on bit and the coupling
+stiffness apart.  A signed acceleration's mean carries only its sensor's offset and is no statistic.
 
 ========================  =========  ==============================================================
 statistic                 unit       why
@@ -34,12 +41,12 @@ lateral.log_kurt          log10      impulsiveness of wall impacts
 
 Band powers and standard deviations are logarithms because they span decades between conditions,
 and a gain error of the chain (about 1 %) then shifts them by a constant the distance's scale
-absorbs (:data:`SCALE_FLOOR`).
+absorbs (:attr:`Statistic.floor`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -55,10 +62,38 @@ STUCK_SPEED = 0.5
 BANDS = ((0.0, 20.0), (20.0, 50.0), (50.0, 100.0))
 #: Band of the stick-slip frequency [Hz].
 SLOW_BAND = (0.2, 10.0)
-#: Floor of each channel's in-band rms (current A, axial m/s2, speed rad/s, lateral m/s2): one
-#: step of the paper's 12-bit DAQ over its ranges (:mod:`classifiers.daq`).
-FLOOR_RMS = {"motor_current": 10.0 / 4096, "axial_acceleration": 2 * 98.0665 / 4096,
-             "rotary_speed": 100.0 / 4096, "lateral_acceleration": 2 * 98.0665 / 4096}
+#: The acquisition chains a measurement can have gone through: the paper's 12-bit DAQ
+#: (:mod:`classifiers.daq`), or none (an exact record, simulated).
+ACQUISITIONS = ("daq", "none")
+#: The chain of a measurement nobody says otherwise of: a rig's, recorded through the DAQ.
+DEFAULT_ACQUISITION = "daq"
+#: Relative resolution of an exact record: the 9 significant digits drilltwin writes tables with
+#: (:func:`orchestrator.experiments.io.write_table`).  The floors of a chainless record, which
+#: only keep a silent channel's logarithms finite.
+NUMERICAL_RESOLUTION = 1e-9
+
+
+def check_acquisition(name: str) -> str:
+    """``name`` if it is one of :data:`ACQUISITIONS`, else one InputError line."""
+    if name not in ACQUISITIONS:
+        raise InputError(f"unknown acquisition chain {name!r}: give daq (the measurement went through the "
+                         "paper's 12-bit DAQ) or none (an exact, simulated record)")
+    return name
+
+
+def floor_rms(acquisition: str = DEFAULT_ACQUISITION) -> dict:
+    """Floor of each channel's in-band rms under ``acquisition`` (current A, axial m/s2, speed
+    rad/s, lateral m/s2): one step of the DAQ over its ranges, or the numerical resolution of the
+    channel's full scale for a record with no chain."""
+    from classifiers.daq import DAQSettings
+    from classifiers.measurements import CHANNELS
+
+    daq = DAQSettings()
+    if check_acquisition(acquisition) == "daq":
+        steps = daq.lsb()
+    else:
+        steps = NUMERICAL_RESOLUTION * np.array([max(abs(lo), abs(hi)) for lo, hi in daq.ranges])
+    return dict(zip(CHANNELS, map(float, steps)))
 
 
 @dataclass(frozen=True)
@@ -89,8 +124,18 @@ def _table() -> tuple[Statistic, ...]:
     return tuple(out)
 
 
-#: The drillstring's statistics in the order :class:`DrillstringStatistics` returns them.
+#: The drillstring's statistics in the order :class:`DrillstringStatistics` returns them, with the
+#: DAQ's floors.
 STATISTICS = _table()
+
+
+def statistics_table(acquisition: str = DEFAULT_ACQUISITION) -> tuple:
+    """:data:`STATISTICS` with the floors of ``acquisition``'s chain: the DAQ's, or the numerical
+    resolution (in a level's relative part and in every absolute floor) for a record with no chain."""
+    if check_acquisition(acquisition) == "daq":
+        return STATISTICS
+    return tuple(replace(s, floor=NUMERICAL_RESOLUTION, relative=NUMERICAL_RESOLUTION if s.relative else 0.0)
+                 for s in STATISTICS)
 
 
 def _noise_free_variance(y: np.ndarray, removed: float, floor: float) -> float:
@@ -107,15 +152,26 @@ def _band_power(y: np.ndarray, fs: float, band: tuple, removed_density: float, f
     return max(float(spectrum[inside].sum() * df) - removed_density * width, 0.0) + floor_density * width
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class DrillstringStatistics:
-    """The statistics of a surface measurement table (``time`` + the four channels), after ``settle`` [s].
+    """The statistics of a surface measurement table (``time`` + the four channels), after ``settle``
+    [s], recorded through ``acquisition`` (one of :data:`ACQUISITIONS`).
 
     Calling it returns ``{name: value}`` in :data:`STATISTICS` order; a table too short for them
     (less than :data:`MIN_SECONDS` after ``settle``) is an :class:`~fmus.errors.InputError`.
     """
 
     settle: float = 2.0
+    acquisition: str = DEFAULT_ACQUISITION
+
+    def __post_init__(self):
+        check_acquisition(self.acquisition)
+
+    def __repr__(self) -> str:
+        # Evaluations are cached under this repr (Model.key): the DAQ chain's keeps the form it had
+        # before chains were named, so the evaluations cached for DAQ measurements stay valid.
+        chain = "" if self.acquisition == DEFAULT_ACQUISITION else f", acquisition={self.acquisition!r}"
+        return f"DrillstringStatistics(settle={self.settle!r}{chain})"
 
     def __call__(self, table: pd.DataFrame) -> dict:
         from classifiers.features import BAND_WIDTH_HZ, CANONICAL_RATE_HZ, band_limited, white_noise_rms
@@ -129,15 +185,18 @@ class DrillstringStatistics:
         fs = sample_rate(table)
         kept = drop_settle(table, self.settle)
         fc = CANONICAL_RATE_HZ
+        floors = floor_rms(self.acquisition)
         out = {}
         for channel, short in (("motor_current", "current"), ("rotary_speed", "speed"),
                                ("axial_acceleration", "axial"), ("lateral_acceleration", "lateral")):
             x = kept[channel].to_numpy(float)
-            noise = white_noise_rms(x, fs)
-            # The chain's white noise inside the feature band (noise power is spread up to fs/2).
-            removed = (noise**2 * BAND_WIDTH_HZ / (0.5 * fs)) if np.isfinite(noise) else 0.0
+            removed = 0.0
+            if self.acquisition == "daq":
+                noise = white_noise_rms(x, fs)
+                # The chain's white noise inside the feature band (noise power is spread up to fs/2).
+                removed = (noise**2 * BAND_WIDTH_HZ / (0.5 * fs)) if np.isfinite(noise) else 0.0
             y = band_limited(x, fs)
-            floor = FLOOR_RMS[channel]
+            floor = floors[channel]
             log_std = 0.5 * np.log10(_noise_free_variance(y, removed, floor))
             if short in ("current", "speed"):
                 out[f"{short}.mean"] = float(np.mean(y))

@@ -35,11 +35,13 @@ def _calibrate(args) -> int:
     from orchestrator.calibration.files import check_output_dir, write_calibration
     from orchestrator.calibration.form import parse_segments, system_segments
     from orchestrator.calibration.rig import calibrate_rig, parameter_names
+    from orchestrator.calibration.statistics import check_acquisition
     from orchestrator.experiments.scenarios import check_seed, get_scenario
     from orchestrator.system.ssp_read import load_system
 
     check_output_dir(args.out)
     check_seed(args.seed)
+    check_acquisition(args.acquisition)
     if args.budget < 1:
         raise InputError(f"--budget must be a positive number of evaluations, got {args.budget}")
     if args.workers is not None and args.workers < 1:
@@ -55,7 +57,7 @@ def _calibrate(args) -> int:
     source = {"path": str(args.input), "sha256": file_sha256(args.input), "duration": float(t[-1] - t[0])}
     calibration, study, model = calibrate_rig(
         table, scenario, system, names, args.budget, args.duration, args.workers, args.scheduler, args.seed,
-        progress=sys.stderr.isatty(), n_segments=segments, source=source)
+        progress=sys.stderr.isatty(), n_segments=segments, source=source, acquisition=args.acquisition)
     form = study["form"]
     write_calibration(args.out, calibration, system, model.values, {**study["sensitivity"],
                       "not_calibrated": study["not_calibrated"], "evaluations": study["evaluations"]},
@@ -80,6 +82,7 @@ def register(subparsers) -> None:
 
     from orchestrator.calibration.form import AUTO, FORM_SEEDS
     from orchestrator.calibration.rig import DEFAULT_BUDGET
+    from orchestrator.calibration.statistics import DEFAULT_ACQUISITION
 
     p = subparsers.add_parser(
         "calibrate", help="calibrate the rig's operating point and parameters to a surface measurement",
@@ -110,5 +113,11 @@ def register(subparsers) -> None:
                         "(default: the system's: "
                         "the statistics of stick-slip and bit bounce do not tell segment counts apart)")
     p.add_argument("--system", metavar="FILE.ssp", help="the system to calibrate (default: the built-in drillstring)")
+    # Not argparse choices: a wrong name is one line and exit 2, as every other bad input.
+    p.add_argument("--acquisition", default=DEFAULT_ACQUISITION, metavar="{daq,none}",
+                   help="the chain the measurement went through: daq, the paper's 12-bit DAQ (its noise is taken "
+                        "out of the statistics and one step floors them; a rig's or drilltwin emulate's), or none, "
+                        "an exact record (drilltwin simulate's: floors at the numerical level only, so vibration far "
+                        f"below one DAQ step still counts) (default {DEFAULT_ACQUISITION})")
     p.add_argument("--seed", type=int, default=0, help="seed of the designs, the evaluations' nuisance and the sampler (default 0)")
     p.set_defaults(handler=_calibrate)

@@ -39,6 +39,7 @@ from fmus.files import file_sha256
 from fmus.physics.jit import cache_root
 from fmus.signals import BIT_JOINT_LOADS, TIME
 
+from orchestrator.calibration.statistics import ACQUISITIONS, DEFAULT_ACQUISITION, check_acquisition
 from orchestrator.experiments.io import read_table, write_json, write_table
 
 log = logging.getLogger(__name__)
@@ -63,6 +64,7 @@ class TwinSettings:
     life_draws: int = 15          # posterior parameter sets in the weighted ensemble (0: none)
     attractor_states: int = 48    # initial states searched at the posterior medians for the rig's attractor (loads only; 0: none)
     workers: int | None = None    # local processes for the life interval (default: one per core)
+    acquisition: str = DEFAULT_ACQUISITION  # the measurement's chain (its calibration's), whose floors every surface statistic takes
 
     def __post_init__(self):
         if not self.duration > self.settle >= 0:
@@ -77,6 +79,7 @@ class TwinSettings:
             raise InputError(f"--attractor-states must be at least 0, got {self.attractor_states}")
         if self.workers is not None and self.workers < 1:
             raise InputError(f"--workers must be at least 1, got {self.workers}")
+        check_acquisition(self.acquisition)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -122,28 +125,34 @@ def load_history(condition: str, settings: TwinSettings, progress=None,
     path = db / f"{condition}_{key}.parquet"
     if path.exists():
         record = json.loads(path.with_suffix(".json").read_text())
-        if "surface_statistics" in record:  # one kept without them is run again below
+        if statistics_key(settings.acquisition) in record:  # one kept without them is run again below
             return read_table(path), record, True
     run = run_scenario(scenario, settings.seed, settings.duration, overrides=overrides, system=system, progress=progress)
     loads = run.loads[run.loads[TIME.name] >= settings.settle].reset_index(drop=True)
     record = {**key_data, "label_by_truth": run.label, "metrics": run.metrics,
               "mean_rotary_speed": float(run.measurements["rotary_speed"][run.measurements[TIME.name] >= settings.settle].mean()),
-              "surface_statistics": surface_statistics(run.measurements, scenario.settle)}
+              **{statistics_key(a): surface_statistics(run.measurements, scenario.settle, a) for a in ACQUISITIONS}}
     write_table(loads, path)
     write_json(record, path.with_suffix(".json"))
     return loads, record, False
 
 
-def surface_statistics(measurements: pd.DataFrame, settle: float) -> dict | None:
-    """The calibration's statistics of a run's or a measurement's four surface channels
-    (:class:`~orchestrator.calibration.statistics.DrillstringStatistics`), which weigh the twin's
-    ensemble members (:mod:`.attractors`); None for a record too short for them."""
+def statistics_key(acquisition: str) -> str:
+    """The load-history record's entry of the surface statistics under ``acquisition``'s floors."""
+    # The DAQ's keeps the name records had before chains were named, so the database stays valid.
+    return "surface_statistics" if acquisition == DEFAULT_ACQUISITION else f"surface_statistics_{acquisition}"
+
+
+def surface_statistics(measurements: pd.DataFrame, settle: float, acquisition: str = DEFAULT_ACQUISITION) -> dict | None:
+    """The calibration's statistics of a run's or a measurement's four surface channels, with the
+    floors of ``acquisition``'s chain (:class:`~orchestrator.calibration.statistics.DrillstringStatistics`),
+    which weigh the twin's ensemble members (:mod:`.attractors`); None for a record too short for them."""
     from orchestrator.calibration.statistics import MIN_SECONDS, DrillstringStatistics
 
     t = measurements[TIME.name].to_numpy(float)
     if len(t) < 2 or t[-1] - t[0] - settle < MIN_SECONDS:
         return None
-    return DrillstringStatistics(settle)(measurements)
+    return DrillstringStatistics(settle, acquisition)(measurements)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -220,7 +229,7 @@ def _prognose(condition: str, settings: TwinSettings, overrides: dict | None) ->
     loads, record, reused = load_history(condition, settings, overrides=overrides)
     life = joint_life(loads, record["mean_rotary_speed"], settings)
     return {**life, **member_figures(loads, life), "load_history_reused": reused,
-            "label_by_truth": record["label_by_truth"], "surface_statistics": record["surface_statistics"]}
+            "label_by_truth": record["label_by_truth"], "surface_statistics": record[statistics_key(settings.acquisition)]}
 
 
 def _search(condition: str, settings: TwinSettings, overrides: dict | None) -> dict:
@@ -230,7 +239,7 @@ def _search(condition: str, settings: TwinSettings, overrides: dict | None) -> d
 
     loads, record, reused = load_history(condition, settings, overrides=overrides)
     return {**load_figures(loads), "load_history_reused": reused, "label_by_truth": record["label_by_truth"],
-            "surface_statistics": record["surface_statistics"]}
+            "surface_statistics": record[statistics_key(settings.acquisition)]}
 
 
 def run_many(condition: str, jobs: list) -> list[dict]:
@@ -330,6 +339,8 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
         calibration = rig_calibration(settings, input_path, condition, out)
         if settings.calibrate:  # the report names the calibration made now as it names a given one
             settings = replace(settings, calibration=str(out / "calibration"), calibrate=False)
+        if calibration is not None:  # the members' statistics take the floors the calibration's took
+            settings = replace(settings, acquisition=calibration.acquisition or DEFAULT_ACQUISITION)
         from .attractors import member_figures
 
         plausible = [c for c, p in sorted(posterior.items(), key=lambda kv: -kv[1]) if p >= settings.min_posterior]
@@ -347,7 +358,7 @@ def run_twin(input_path, model_dir, out_dir, settings: TwinSettings = TwinSettin
                                  "calibrated" if c == calibration.condition else "calibrated, rig parameters only"}
             if c == condition:
                 write_table(loads, out / "loads.csv")
-                identified = {**member_figures(loads, life), "surface_statistics": record["surface_statistics"],
+                identified = {**member_figures(loads, life), "surface_statistics": record[statistics_key(settings.acquisition)],
                               "label_by_truth": record["label_by_truth"]}
         calibrated = {"nominal_life_s": lives[condition], "calibration": None}
         if calibration is not None:
@@ -392,7 +403,7 @@ def observed_statistics(calibration, condition: str, measurement: pd.DataFrame |
 
     if measurement is None or calibration.condition != condition:
         return None, None
-    observed = surface_statistics(measurement, get_scenario(condition).settle)
+    observed = surface_statistics(measurement, get_scenario(condition).settle, calibration.acquisition or DEFAULT_ACQUISITION)
     if observed is None:
         return None, None
     scale = {k: v["scale"] for k, v in calibration.fit.items() if isinstance(v, dict) and "scale" in v}

@@ -9,7 +9,8 @@ parameter (target <= 5 %) and the half-width of its 90 % interval (what the post
 resolve), the coverage over all (case, parameter) pairs (target >= 90 %), and the
 wall and CPU time per calibration (target <= 10 min on 2 cores; CPU is the process's and its
 workers').  ``--recovery`` adds the recovery test: data simulated by the calibrated model itself
-(its own form, no DAQ) at parameters drawn from the priors, identifiable ones recovered within 1 %.
+(its own form, no DAQ, so calibrated with the acquisition chain ``none``) at parameters drawn from
+the priors, identifiable ones recovered within 1 %.  ``--cases ''`` runs the recovery cases alone.
 
 ``--work DIR`` keeps, per case, ``DIR/<case>/meas.csv`` (the measurement), ``loads.csv`` (the
 emulated rig's true bit-joint loads), ``rig.json`` (its true ``{"component.parameter": value}``)
@@ -54,7 +55,8 @@ def run_case(name: str, seed: int, table, truth: dict, args, work: Path | None, 
     wall, cpu = time.time(), cpu_seconds()
     cal, study, model = calibrate_rig(table, scenario, system, None, args.budget, args.duration, args.workers,
                                       args.scheduler, seed=seed, progress=args.progress,
-                                      source={"case": name, "seed": seed, "recovery": recovery})
+                                      source={"case": name, "seed": seed, "recovery": recovery},
+                                      acquisition="none" if recovery else "daq")
     wall, cpu = time.time() - wall, cpu_seconds() - cpu
     rows = []
     for e in cal.estimates:
@@ -106,7 +108,8 @@ def run_job(job: tuple, args):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--cases", default="SS-M,BB-M,WH-L", help="conditions, comma-separated (default the issue's three)")
+    parser.add_argument("--cases", default="SS-M,BB-M,WH-L",
+                        help="conditions of emulated rigs, comma-separated (default the issue's three; '' for none)")
     parser.add_argument("--duration", type=float, default=30.0, help="measurement length [s] (default 30)")
     parser.add_argument("--budget", type=int, default=None, help="evaluations per calibration (default: calibrate's)")
     parser.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")

@@ -17,8 +17,11 @@ true value:
 * **bias**: the shift of its estimate the surrogate's error at the truth causes (``f(u_true)`` against
   the mean of the truth's simulations), alone, and the shift the measurement's own chaos draw causes.
 
+The recovery case is simulated with no acquisition chain, and calibrated so (``--acquisition none``,
+as ``bench_calibration.py`` does); ``--acquisition daq`` shows what the DAQ chain's floors cost it.
+
     python tests/benchmarks/bench_recovery_width.py --work /tmp/bench-cal/WH-L-recovery --case WH-L
-        [--seed 916100] [--seeds 10] [--workers 2]
+        [--seed 916100] [--seeds 10] [--workers 2] [--acquisition none]
 """
 
 from __future__ import annotations
@@ -58,11 +61,12 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, default=30.0, help="measurement length [s] (default 30)")
     parser.add_argument("--seeds", type=int, default=10, help="simulations of the truth (default 10)")
     parser.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    parser.add_argument("--acquisition", default="none", help="the chain the calibration assumes: none (default) or daq")
     args = parser.parse_args(argv)
 
     from orchestrator.calibration.evaluation import Evaluator, default_cache
     from orchestrator.calibration.rig import calibrate_rig, rig_model, rig_parameters
-    from orchestrator.calibration.statistics import STATISTICS
+    from orchestrator.calibration.statistics import statistics_table
     from orchestrator.experiments.scenarios import get_scenario
     from orchestrator.system.spec import builtin_system
 
@@ -70,16 +74,17 @@ def main(argv=None) -> int:
     table = pd.read_csv(args.work / "meas.csv")
     truth = json.loads((args.work / "rig.json").read_text())
     cal, study, _ = calibrate_rig(table, scenario, builtin_system(), None, duration=args.duration,
-                                  workers=args.workers, seed=args.seed)
+                                  workers=args.workers, seed=args.seed, acquisition=args.acquisition)
     params, _ = rig_parameters(scenario)
     names = [p.name for p in params]
-    model = rig_model(builtin_system(), scenario, params, args.duration)
+    model = rig_model(builtin_system(), scenario, params, args.duration, acquisition=args.acquisition)
     with Evaluator(model, cache=default_cache(), workers=args.workers) as ev:
         at_truth = ev([truth] * args.seeds, list(range(3_000_000, 3_000_000 + args.seeds)))
-    stats = [s.name for s in STATISTICS]
+    table_floors = statistics_table(args.acquisition)
+    stats = [s.name for s in table_floors]
     sims = at_truth[stats].to_numpy(float)
     mean, chaos = sims.mean(axis=0), np.maximum(sims.std(axis=0, ddof=1), 1e-12)
-    floor = np.array([max(s.floor, s.relative * abs(m)) for s, m in zip(STATISTICS, mean)])
+    floor = np.array([max(s.floor, s.relative * abs(m)) for s, m in zip(table_floors, mean)])
 
     lo = np.array([p.prior.low for p in params])
     hi = np.array([p.prior.high for p in params])

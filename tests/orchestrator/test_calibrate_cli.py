@@ -59,6 +59,7 @@ def test_writes_a_calibration_the_twin_reads(calibrated):
     doc = json.loads((out / "calibration.json").read_text())
     assert doc["sensitivity"]["strength"]["motor.k"] > doc["sensitivity"]["threshold"]  # k sets speed and current
     assert set(doc["fit"]) >= {"distance", "current.mean", "speed.log_f", "lateral.log_kurt"}
+    assert doc["acquisition"] == "daq" and cal.acquisition == "daq"  # the twin's statistics take its floors
     for name in ("posterior.csv", "calibrated.ssv", "calibrated.ssp", "calibrated-libcosim.ssp", "fit.png"):
         assert (out / name).stat().st_size > 0, name
     print(f"motor.k: true {run.values['motor']['k']:.5g}, calibrated {e.median:.5g} [{e.q05:.5g}, {e.q95:.5g}]")
@@ -123,6 +124,8 @@ def test_calibrated_libcosim_ssp_runs_in_libcosim(calibrated):
      "a budget of 125 evaluations is too small for 21 parameters and 3 candidate forms: at least 129"),
     (["--input", "{root}/meas.csv", "--condition", "SS-Q"], "unknown scenario 'SS-Q'"),
     (["--input", "{root}/meas.csv"], "give --model MODEL"),
+    (["--input", "{root}/meas.csv", "--condition", "SS-M", "--acquisition", "ni-6008"],
+     "unknown acquisition chain 'ni-6008': give daq"),
 ])
 def test_bad_input_is_one_line_exit_2_and_leaves_dir_untouched(measured, capsys, args, message):
     root, _ = measured

@@ -21,7 +21,7 @@ def _calibration(n=400, seed=3):
            Estimate("motor.v", "V", Prior(12.0, 10.0, 14.0), float(np.median(v)),
                     float(np.quantile(v, 0.05)), float(np.quantile(v, 0.95)), False))
     return Calibration("SS-M", est, samples, {"distance": 0.42}, n_segments=12,
-                       source={"path": "meas.csv"})
+                       source={"path": "meas.csv"}, acquisition="none")
 
 
 def test_round_trip_keeps_estimates_samples_and_form(tmp_path):
@@ -30,7 +30,7 @@ def test_round_trip_keeps_estimates_samples_and_form(tmp_path):
     cal.samples.to_csv(tmp_path / "posterior.csv", index=False)
     back = read_calibration(tmp_path)
     assert back.estimates == cal.estimates
-    assert back.condition == "SS-M" and back.n_segments == 12
+    assert back.condition == "SS-M" and back.n_segments == 12 and back.acquisition == "none"
     assert back.values() == {"drillstring": {"bit_mu_c": cal.estimates[0].median, "n_segments": 12},
                              "motor": {"v": cal.estimates[1].median}}
     draws = back.draws(200, seed=1)
