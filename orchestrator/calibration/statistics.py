@@ -15,8 +15,8 @@ and its in-band share taken out of every variance, a fixed floor of one 12-bit s
 statistic's distance has a scale of at least what the chain's gain error and steps leave uncertain
 (:data:`STATISTICS`).  A record with no chain (``"none"``: simulated, as the recovery test's) has
 no noise to take out, and its floors are at the numerical level only (:data:`NUMERICAL_RESOLUTION`):
-there an axial vibration far below one DAQ step still tells the weight on bit and the coupling
-stiffness apart.  A signed acceleration's mean carries only its sensor's offset and is no statistic.
+there an axial vibration far below one DAQ step (WH-L's, some 0.04 mm/s2 rms) still moves with the
+weight on bit, and the levels' chaos spread (0.02 % of the mean current) sets their scales.  A signed acceleration's mean carries only its sensor's offset and is no statistic.
 
 ========================  =========  ==============================================================
 statistic                 unit       why
