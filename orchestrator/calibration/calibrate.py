@@ -145,8 +145,7 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
         The calibration and the study behind it: ``"sensitivity"`` (mu* per parameter and
         statistic), ``"scale"``, ``"evaluations"``, ``"simulated"`` (the last round's statistics
         table), ``"plan"``, ``"sampler"`` (per round: emcee's walkers, steps, acceptance
-        fraction, autocorrelation time and the kept chain's length in it, the surrogate's degree and
-        the parameters it is curved in)
+        fraction, autocorrelation time and the kept chain's length in it, and the surrogate's degree)
         and the last round's ``"surrogate"`` (on ``u``, the parameters scaled to ``[0, 1]`` over
         their priors), ``"sigma"`` (its distance's scales) and ``"observed"`` (the statistics it fits).
     """
@@ -192,8 +191,7 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
     design = morris_design(names, list(zip(lo, hi)), spent.trajectories, seed)
     y_design = run(design)
     study = morris_screening(names, list(zip(lo, hi)), design, stat_names, y_design, scale)
-    # strongest first: the surrogate curves in as many of them as its points support
-    active = sorted((i for i, n in enumerate(names) if n in study.screened), key=lambda i: -study.strength[i])
+    active = [i for i, n in enumerate(names) if n in study.screened]
 
     # 3. posterior rounds on every parameter, quadratic in the screened ones
     x_all = np.vstack([np.tile(nominal, (len(y_nom), 1)), design])
@@ -215,7 +213,7 @@ def calibrate(model: Model, parameters: list, observed, budget: int = 240, stati
         sigma = sigma * misfit(surrogate, y_obs, sigma, draws)
         draws, info = sample_posterior(surrogate, y_obs, sigma, seed + r, start=None if r == 0 else draws[:200],
                                        steps=STEPS if r == ROUNDS else ROUND_STEPS)
-        sampler.append({**info, "degree": surrogate.degree_, "curved": [names[i] for i in surrogate.curved_]})
+        sampler.append({**info, "degree": surrogate.degree_})
         if r == ROUNDS:
             break
         picks = draws[rng.choice(len(draws), size=spent.per_round, replace=False)]

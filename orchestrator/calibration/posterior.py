@@ -30,20 +30,16 @@ import numpy as np
 @dataclass
 class Surrogate:
     """Ridge regression of statistics on ``u``: linear in every column, plus the squares and cross
-    products of the ``quadratic`` columns (the strongest first) as far as the points support them.
+    products of the ``quadratic`` columns when the points support them.
 
-    The points support the quadratic terms of the first ``q`` columns of ``quadratic`` when the
-    effective number of points (Kish's, of the weights) is at least twice the features and
-    intercept; the largest such ``q`` is taken, and with none the regression stays linear, so that
-    the residual (with its degrees of freedom) is not an interpolation's zero.  A measurement whose
-    statistics resolve every parameter (one with no acquisition chain) screens nearly all of them
-    in; their full quadratic would need more points than the budget has, and the strongest keep
-    their curvature rather than all of them losing it.
+    The quadratic terms are fitted when the effective number of points (Kish's, of the weights) is
+    at least twice the features and intercept; else the regression stays linear, so that the
+    residual (with its degrees of freedom) is not an interpolation's zero.
 
-    Fitted attributes end in ``_``: ``degree_`` (2 with quadratic terms, else 1), ``curved_`` (the
-    columns with quadratic terms), ``dim_`` (columns of ``u``), ``coef_`` and ``offset_`` (the
-    regression: statistics are ``features(u) @ coef_ + offset_``), ``residual_`` (weighted residual
-    rms of each statistic, shape (n_statistics,)).
+    Fitted attributes end in ``_``: ``degree_`` (2 with the quadratic terms, else 1), ``dim_``
+    (columns of ``u``), ``coef_`` and ``offset_`` (the regression: statistics are
+    ``features(u) @ coef_ + offset_``), ``residual_`` (weighted residual rms of each statistic, shape
+    (n_statistics,)).
     """
 
     alpha: float = 1e-6
@@ -61,13 +57,9 @@ class Surrogate:
         n_eff = w.sum() ** 2 / np.sum(w**2)
         self.dim_ = u.shape[1]
         cols = list(range(self.dim_) if self.quadratic is None else self.quadratic)
-        q = len(cols)
-        while q and n_eff < 2 * (1 + self.dim_ + q * (q + 1) // 2):
-            q -= 1
-        self.curved_ = tuple(cols[:q])
-        self.degree_ = 2 if q else 1
-        self.pairs_ = np.array([(a, b) for k, a in enumerate(self.curved_) for b in self.curved_[k:]],
-                               int).reshape(-1, 2)
+        pairs = np.array([(a, b) for k, a in enumerate(cols) for b in cols[k:]], int).reshape(-1, 2)
+        self.degree_ = 2 if len(pairs) and n_eff >= 2 * (1 + self.dim_ + len(pairs)) else 1
+        self.pairs_ = pairs if self.degree_ == 2 else pairs[:0]
         x = self._features(u)
         self.mean_ = np.average(y, axis=0, weights=w)
         ridge = Ridge(alpha=self.alpha).fit(x, y - self.mean_, sample_weight=w)

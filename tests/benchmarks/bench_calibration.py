@@ -70,7 +70,7 @@ def run_case(name: str, seed: int, table, truth: dict, args, work: Path | None, 
             "simulated": study["simulated_runs"], "distance": cal.fit["distance"],
             "acceptance": study["sampler"][-1]["acceptance"], "autocorrelation": study["sampler"][-1]["autocorrelation"],
             "walkers": study["sampler"][-1]["walkers"], "steps": study["sampler"][-1]["steps"],
-            "chain_taus": study["sampler"][-1]["chain_taus"], "curved": study["sampler"][-1]["curved"]}
+            "chain_taus": study["sampler"][-1]["chain_taus"]}
     if work is not None:  # each case as it ends: an interrupted benchmark keeps the cases it finished
         write_calibration(work / "calibration", cal, system, model.values,
                           {**study["sensitivity"], "evaluations": study["evaluations"]})

@@ -33,17 +33,3 @@ def test_draws_match_the_closed_form_posterior():
     assert np.allclose(np.quantile(draws[:, 3], [0.05, 0.5, 0.95]), [0.05, 0.5, 0.95], atol=0.04)
     assert info["chain_taus"] >= 50
     assert 0.1 < info["acceptance"] < 0.9
-
-
-def test_the_strongest_parameters_keep_their_curvature_when_the_points_support_no_more():
-    """Six parameters, all screened in, strongest first 3, 1, 0, ...; 40 points support the quadratic
-    terms of four (2 * (1 + 6 + 10) <= 40), not of all six (2 * (1 + 6 + 21) = 56): a statistic curved
-    in the two strongest is fitted exactly, where a linear regression would leave its curvature."""
-    rng = np.random.default_rng(5)
-    u = rng.uniform(size=(40, 6))
-    y = np.column_stack([u[:, 3] ** 2 + u[:, 1] * u[:, 3], u[:, 0] - u[:, 5]])
-    surrogate = Surrogate(quadratic=(3, 1, 0, 2, 4, 5)).fit(u, y)
-    assert surrogate.curved_ == (3, 1, 0, 2) and surrogate.degree_ == 2
-    assert np.all(surrogate.residual_ < 1e-4)
-    linear = Surrogate(quadratic=()).fit(u, y)
-    assert linear.degree_ == 1 and linear.curved_ == () and linear.residual_[0] > 0.02
