@@ -19,6 +19,7 @@ from typing import Callable
 
 import pandas as pd
 
+from fmus.errors import InputError
 from orchestrator.cosim.master import SolverSettings
 from orchestrator.system.spec import SystemSpec
 
@@ -131,6 +132,25 @@ def _job_key(model_key: str, theta: dict, seed: int) -> str:
     doc = json.dumps({"model": model_key, "theta": {k: float(v).hex() for k, v in sorted(theta.items())},
                       "seed": int(seed)}, sort_keys=True)
     return hashlib.sha256(doc.encode()).hexdigest()[:32]
+
+
+#: How long a scheduler's address is tried before it is refused, s.
+SCHEDULER_TIMEOUT_S = 5.0
+
+
+def check_scheduler(address: str) -> None:
+    """Refuse a Dask scheduler address that does not answer within :data:`SCHEDULER_TIMEOUT_S`.
+
+    Called before any work, so that a run that calibrates late (``twin --follow --recalibrate`` at
+    its first drift) is not started with a cluster it would fail on hours later.
+    """
+    from distributed import Client
+
+    try:
+        Client(address, timeout=f"{SCHEDULER_TIMEOUT_S}s", set_as_default=False).close()
+    except (OSError, ValueError, TypeError) as exc:
+        raise InputError(f"--scheduler {address}: no Dask scheduler answers there "
+                         f"({str(exc).splitlines()[0]})") from exc
 
 
 class Evaluator:

@@ -32,6 +32,7 @@ def _calibrate(args) -> int:
     from fmus.files import file_sha256
 
     from classifiers.measurements import read_measurements
+    from orchestrator.calibration.evaluation import check_scheduler
     from orchestrator.calibration.files import check_output_dir, write_calibration
     from orchestrator.calibration.form import parse_segments, system_segments
     from orchestrator.calibration.rig import calibrate_rig, parameter_names
@@ -45,6 +46,8 @@ def _calibrate(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
     names = parameter_names(args.parameters)
+    if args.scheduler:
+        check_scheduler(args.scheduler)
     table = read_measurements(Path(args.input))
     scenario = get_scenario(_condition(args, table))
     system = load_system(args.system)
@@ -75,6 +78,13 @@ def _calibrate(args) -> int:
     return 0
 
 
+def add_scheduler_option(parser) -> None:
+    """``--scheduler``, where calibration evaluations run: ``calibrate``'s and ``twin --recalibrate``'s."""
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="run the calibration's evaluations (co-simulations) on this Dask cluster instead of "
+                             "local processes; an address that does not answer is refused before any work")
+
+
 def register(subparsers) -> None:
     from fractions import Fraction
 
@@ -101,7 +111,7 @@ def register(subparsers) -> None:
                    help=f"evaluations (co-simulations) to spend (default {DEFAULT_BUDGET}; about 2.5 CPU-s each per 30 s)")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--workers", type=int, metavar="K", help="local worker processes (default: one per core)")
-    group.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the evaluations on this Dask cluster")
+    add_scheduler_option(group)
     p.add_argument("--duration", type=float, metavar="S", help="simulated seconds per evaluation (default: the measurement's span)")
     p.add_argument("--segments", metavar="N|N,M,...|auto",
                    help="drillstring segments of the calibrated model: a count, candidate counts the measurement "

@@ -8,6 +8,8 @@ from pathlib import Path
 
 from fmus.errors import InputError
 
+from .calibrate_cli import add_scheduler_option
+
 log = logging.getLogger(__name__)
 
 #: Communication steps above this [s] get a warning: the co-simulation's RMS differences from the
@@ -134,6 +136,8 @@ def _twin(args) -> int:
         raise InputError("--calibrate goes with --input: with --follow, --recalibrate calibrates at a drift")
     if args.parameters is not None and not args.recalibrate:
         raise InputError("--parameters goes with --recalibrate")
+    if args.scheduler and not args.recalibrate:
+        raise InputError("--scheduler goes with --recalibrate: the calibrations at a drift run on that cluster")
     from orchestrator.calibration.rig import parameter_names
 
     names = parameter_names(args.parameters)
@@ -146,6 +150,10 @@ def _twin(args) -> int:
         # calibrates the most parameters
         budget = DEFAULT_BUDGET if args.budget is None else args.budget
         plan(budget, max(len(rig_parameters(sc, names)[0]) for sc in library().values()), True)
+        if args.scheduler:
+            from orchestrator.calibration.evaluation import check_scheduler
+
+            check_scheduler(args.scheduler)
     if args.calibration:
         from orchestrator.calibration.result import read_calibration
 
@@ -162,7 +170,7 @@ def _twin(args) -> int:
         if args.recalibrate:
             from orchestrator.twin.follow import recalibrating
 
-            on_drift = recalibrating(args.out, budget, names, args.workers)
+            on_drift = recalibrating(args.out, budget, names, args.workers, args.scheduler)
         follow(args.follow, args.model, args.out, settings, max_idle_s=args.max_idle, on_drift=on_drift)
         return 0
     report = run_twin(args.input, args.model, args.out, settings, progress=sys.stderr.isatty())
@@ -393,8 +401,11 @@ def register(subparsers) -> None:
                         "(the drillstring's motion has several for one set of parameters): each a reconfigured run "
                         "for its loads and surface statistics only, weighed with the draws; the fatigue runs only for "
                         "the members that hold 95 %% of the weight (default 48, about 1.4 CPU-s each for 12 s; 0: none)")
-    t.add_argument("--workers", type=int, default=None,
-                   help="with --calibration: local processes for the nominal run and the draws (default: one per core)")
+    compute = t.add_mutually_exclusive_group()
+    compute.add_argument("--workers", type=int, default=None,
+                         help="with --calibration: local processes for the nominal run and the draws (default: one per "
+                              "core); with --calibrate or --recalibrate also the calibration's")
+    add_scheduler_option(compute)
     t.add_argument("--max-idle", type=float, default=None, help="with --follow: stop after this many seconds without new rows")
     t.add_argument("--recalibrate", action="store_true",
                    help="with --follow: at a parameter drift, calibrate the rig on the rows before and after its onset "

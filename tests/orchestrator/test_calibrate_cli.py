@@ -137,6 +137,16 @@ def test_bad_input_is_one_line_exit_2_and_leaves_dir_untouched(measured, capsys,
     assert (out / "calibration.json").read_text() == '{"old": true}'
 
 
+def test_a_scheduler_that_does_not_answer_is_one_line_exit_2_and_leaves_dir_untouched(measured, capsys):
+    root, _ = measured
+    out = root / "unanswered"
+    code = main(["calibrate", "--input", str(root / "meas.csv"), "--condition", "SS-M", "--out", str(out),
+                 "--scheduler", "tcp://127.0.0.1:1"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and "--scheduler tcp://127.0.0.1:1: no Dask scheduler answers" in err, err
+    assert not out.exists()
+
+
 @pytest.fixture(scope="module")
 def bank(tmp_path_factory):
     root = tmp_path_factory.mktemp("bank")

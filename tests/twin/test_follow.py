@@ -156,6 +156,33 @@ def test_calibration_options_are_checked_before_any_work(model, tmp_path, capsys
     assert not out.exists()
 
 
+def test_the_recalibration_scheduler_is_checked_before_any_work(model, tmp_path, capsys):
+    """``--scheduler`` (``calibrate``'s option) reaches ``--recalibrate``: an address where no Dask
+    scheduler answers is one line and exit 2 before anything is written; a live one is followed with."""
+    from distributed import LocalCluster
+
+    path = tmp_path / "done.csv"
+    _drifting_rig().iloc[:100].to_csv(path, index=False)
+    out = tmp_path / "r"
+    recalibrate = ["--recalibrate", "--parameters", "drillstring.bit_mu_c", "--budget", "17", "--max-idle", "0.1"]
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), *recalibrate,
+                 "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--scheduler tcp://127.0.0.1:1: no Dask scheduler answers" in err[0], err
+    assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), "--scheduler", "tcp://x:1"]) == 2
+    assert "--scheduler goes with --recalibrate" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as refused:  # argparse's refusal of both
+        main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), *recalibrate,
+              "--workers", "1", "--scheduler", "tcp://127.0.0.1:1"])
+    assert refused.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+    assert not out.exists()
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        assert main(["twin", "--follow", str(path), "--model", str(model), "--out", str(out), *recalibrate,
+                     "--scheduler", cluster.scheduler_address]) == 0
+    assert json.loads((out / "follow.json").read_text())["rows"] == 100
+
+
 def test_the_prior_after_a_drift_is_centred_on_the_rig_before_it_and_wide_enough_for_the_drift():
     from orchestrator.calibration.result import Prior
     from orchestrator.twin.follow import DRIFT_RANGE, drifted_prior
