@@ -23,7 +23,18 @@ runs a two-sided CUSUM (Page 1954; Montgomery, *Introduction to Statistical Qual
 Section 9.1): ``S+ = max(0, S+ + x - k)``, ``S- = max(0, S- - x - k)``, with the slack ``k`` half
 the smallest shift worth reporting (in reference standard deviations).  An alarm is raised when any
 feature's ``S`` exceeds ``h``; the onset is the end of that sum's last zero.  ``h`` sets the false-
-alarm rate, measured on stationary simulated data (``tests/benchmarks/bench_follow.py --false-alarms``).
+alarm rate, measured on stationary simulated data (``tests/benchmarks/bench_drift.py``).
+
+A condition's own slow wandering is not a drift, and the reference tells it apart by how the
+statistic moves, not by which statistic it is.  Measured on six seeds of WH-M and of WH-L (the
+first 60 s of 4 s blocks): a whirl's lateral spread switches regime over minutes, so its block
+means are autocorrelated (lag-1 0.67-0.78 in WH-M's reference, 0.8-0.9 over 130 s) and wander by up
+to 4 of the reference's standard deviations with the rig unchanged, while the motor current's level
+holds within 0.4 of them (lag-1 0-0.3).  So ``sd`` is the *long-run* standard deviation
+(:func:`long_run_sd`): a sum of autocorrelated deviations grows as one of that spread.  A 30 % rise
+of bit friction moves the whirl's current level by 0.085-0.093 scaled units, about 100 of its
+block standard deviations (0.0006-0.0009); ``min_sd`` is set below that (it was 0.05, which made the
+rise 1.8 "standard deviations" and the drift undetectable within 40 s).
 
 A **change of condition** is a persistent claim, as condition monitoring makes it: one label other
 than the condition's in :attr:`DriftSettings.persistence` consecutive sane windows, dated to the
@@ -59,6 +70,28 @@ from classifiers.labels import UNKNOWN, mechanism_of
 
 #: Latest blocks over which an alarm's shift must still hold to be a drift.
 SUSTAINED_BLOCKS = 3
+#: Largest lag-1 autocorrelation of the reference's block means that :func:`long_run_sd` believes
+#: (its standard error from 15 blocks is about 0.25; 0.9 inflates the spread 4.4 times).
+MAX_AUTOCORRELATION = 0.9
+
+
+def long_run_sd(blocks: np.ndarray) -> np.ndarray:
+    """Standard deviation of the running mean of block means, per feature, from ``blocks`` (n, n_features).
+
+    Block means of a condition that wanders slowly (a whirl's lateral regime) are autocorrelated, so
+    a sum of their deviations grows faster than independent ones would.  The standard deviation is
+    scaled by ``sqrt((1 + rho) / (1 - rho))``, the long-run to one-block ratio of an AR(1) series
+    with the blocks' lag-1 autocorrelation ``rho`` (Box, Jenkins & Reinsel, *Time Series Analysis*,
+    Section 3.2; the CUSUM on autocorrelated data, Montgomery Section 10.4); a negative ``rho`` is
+    taken as none.
+    """
+    sd = np.nanstd(blocks, axis=0, ddof=1)
+    deviation = np.nan_to_num(blocks - np.nanmean(blocks, axis=0))
+    power = (deviation ** 2).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = np.where(power > 0, (deviation[1:] * deviation[:-1]).sum(axis=0) / power, 0.0)
+    rho = np.clip(rho, 0.0, MAX_AUTOCORRELATION)
+    return sd * np.sqrt((1 + rho) / (1 - rho))
 
 
 @dataclass(frozen=True)
@@ -74,15 +107,19 @@ class DriftSettings:
     slack : float
         CUSUM slack ``k``, reference standard deviations (half the shift to detect).
     threshold : float
-        CUSUM decision interval ``h``, reference standard deviations.  On 0.43 h of stationary
-        simulated recordings of seven classes (and four spliced controls) no alarm was raised;
-        the largest sum reached was 17.6, in WH-M, whose lateral spread wanders over minutes,
-        against at most 1.8 in the others.  That was measured while any new window label reset
-        the test; now that a marginal relabel does not, the WH-M control of
-        ``tests/twin/test_follow_drift.py`` (whose label wandered to WH-L) reaches 25 and alarms.
+        CUSUM decision interval ``h``, reference standard deviations.  On 27 stationary simulated
+        recordings of 130 s (ten classes; six seeds each of WH-M and WH-L) and three spliced
+        changes of condition, no drift was raised; the largest sum reached was 19.9, in WH-L, whose
+        lateral spread wandered by 4.6 reference standard deviations from 90 s on, against at most
+        13 in the others.  Each of 12 rigs whose bit friction rose 30 % (BB-M, SS-L, SS-M x 2,
+        WH-L x 3, WH-M x 5) had a sum of at least 38.8 by its first tested window after the rise
+        (``tests/benchmarks/bench_drift.py``).  30 lies between.
     min_sd : float
-        Smallest reference standard deviation of a block mean, in the bank's scaled feature units
-        (a feature pinned at its noise floor has almost none, and any rounding would be a "shift").
+        Smallest reference standard deviation of a block mean, in the bank's scaled feature units:
+        a feature pinned at its noise floor has almost none, and any rounding would be a "shift".
+        0.005: five times the block standard deviation of the steadiest level measured (the
+        current in whirl, 0.0006-0.0009 through the DAQ), twenty times below what a 30 % rise of
+        bit friction moves it by.
     reported_sd : float
         A feature is named among the statistics that moved when its mean since the onset is this
         many reference standard deviations from the reference.
@@ -104,8 +141,8 @@ class DriftSettings:
     block_s: float = 4.0
     reference_s: float = 60.0
     slack: float = 1.0
-    threshold: float = 20.0
-    min_sd: float = 0.05
+    threshold: float = 30.0
+    min_sd: float = 0.005
     reported_sd: float = 4.0
     persistence: int = 2
     margin: float = 0.3
@@ -197,7 +234,7 @@ class DriftMonitor:
         self._up, self._down = np.zeros(n), np.zeros(n)
         self._up_start, self._down_start = np.full(n, np.nan), np.full(n, np.nan)
         self._since: list[tuple[float, np.ndarray]] = []   # tested blocks: (start, mean)
-        self._alarm: tuple[float, int, float] | None = None  # (onset, feature, sign of the shift)
+        self._alarm: float | None = None  # onset of the first sum over the decision interval
 
     @property
     def reference_ready(self) -> bool:
@@ -249,13 +286,15 @@ class DriftMonitor:
             return events
         for start, end, mean in ready:
             self._test(start, end, mean)
-        if self._alarm is not None and window.start_s >= self._alarm[0] - 0.25 * self.window_s:
-            if self._sustained():
-                events.append(self._drift(window))
+        if self._alarm is not None and window.start_s >= self._alarm - 0.25 * self.window_s:
+            held = self._sustained()
+            if held:
+                events.append(self._drift(window, max(held)[1]))
                 self._reset()
             else:  # a transient (an impact, a stall) the rig came back from: no drift
                 self._alarm = None
-                self._up[:] = self._down[:] = 0.0
+                self._up[self._up > self.settings.threshold] = 0.0
+                self._down[self._down > self.settings.threshold] = 0.0
         return events
 
     def _margin(self, window) -> float:
@@ -285,11 +324,18 @@ class DriftMonitor:
         self._blocks = [b for b in self._blocks if b[0] >= last.end_s]
         return [event]
 
-    def _sustained(self) -> bool:
-        """The alarming feature is still shifted, the same way, over the last :data:`SUSTAINED_BLOCKS`."""
-        _, j, sign = self._alarm
-        latest = np.array([m[j] for _, m in self._since[-SUSTAINED_BLOCKS:]])
-        return bool(sign * (latest.mean() - self._mu[j]) / self._sd[j] >= self.settings.reported_sd)
+    def _sustained(self) -> list[tuple[float, float]]:
+        """``(sum, onset)`` of every sum over the decision interval whose feature is still shifted its
+        way, by ``reported_sd``, over the last :data:`SUSTAINED_BLOCKS` blocks.
+
+        Every sum over it is asked, not only the first to cross: at a seam or an impact one feature
+        may jump for a block and come back while the drift's own features are still climbing.
+        """
+        s = self.settings
+        latest = (np.nanmean([m for _, m in self._since[-SUSTAINED_BLOCKS:]], axis=0) - self._mu) / self._sd
+        return [(float(sums[j]), float(starts[j]))
+                for sums, starts, sign in ((self._up, self._up_start, 1.0), (self._down, self._down_start, -1.0))
+                for j in np.flatnonzero(sums > s.threshold) if sign * latest[j] >= s.reported_sd]
 
     def _test(self, start: float, end: float, mean: np.ndarray) -> None:
         s = self.settings
@@ -298,7 +344,7 @@ class DriftMonitor:
             if len(self._reference) == self.reference_blocks:
                 ref = np.array(self._reference)
                 self._mu = np.nanmean(ref, axis=0)
-                self._sd = np.maximum(np.nanstd(ref, axis=0, ddof=1), s.min_sd)
+                self._sd = np.maximum(long_run_sd(ref), s.min_sd)
             return
         x = np.nan_to_num((mean - self._mu) / self._sd)
         self._since.append((start, mean))
@@ -310,12 +356,9 @@ class DriftMonitor:
             peak = np.maximum(self._up, self._down)
             j = int(np.argmax(peak))
             if peak[j] > s.threshold:
-                sign = 1.0 if self._up[j] >= self._down[j] else -1.0
-                onset = self._up_start[j] if sign > 0 else self._down_start[j]
-                self._alarm = (float(onset), j, sign)
+                self._alarm = float(self._up_start[j] if self._up[j] >= self._down[j] else self._down_start[j])
 
-    def _drift(self, window) -> Event:
-        onset = self._alarm[0]
+    def _drift(self, window, onset: float) -> Event:
         after = np.array([m for t, m in self._since if t >= onset - 1e-9])
         shift = (np.nanmean(after, axis=0) - self._mu) / self._sd
         order = np.argsort(-np.abs(shift))

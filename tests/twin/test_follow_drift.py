@@ -63,10 +63,6 @@ pytestmark = pytest.mark.slow
 SEED = 9101
 CHANGE_S, AFTER_S = 90.0, 40.0
 
-NOT_STATIONARY = pytest.mark.xfail(strict=True, reason="the WH-M run's own lateral spread falls by 4 sd from 80 s: "
-                                                       "the control raises a drift, the changed rig none in 40 s")
-
-
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
     root = tmp_path_factory.mktemp("drift")
@@ -95,7 +91,7 @@ def _follow_live(table, model, tmp_path):
     return state
 
 
-@pytest.mark.parametrize("scenario", ["BB-M", "SS-L", "SS-M", pytest.param("WH-M", marks=NOT_STATIONARY)])
+@pytest.mark.parametrize("scenario", ["BB-M", "SS-L", "SS-M", "WH-M"])
 def test_a_30_percent_rise_of_bit_friction_is_a_drift_not_a_change_of_condition(scenario, model, tmp_path):
     control, info = _friction_step(scenario, 1.0)
     state = _follow_live(control, model, tmp_path / "control")
