@@ -286,15 +286,19 @@ class DriftMonitor:
             return events
         for start, end, mean in ready:
             self._test(start, end, mean)
-        if self._alarm is not None and window.start_s >= self._alarm - 0.25 * self.window_s:
-            held = self._sustained()
-            if held:
-                events.append(self._drift(window, max(held)[1]))
-                self._reset()
-            else:  # a transient (an impact, a stall) the rig came back from: no drift
-                self._alarm = None
-                self._up[self._up > self.settings.threshold] = 0.0
-                self._down[self._down > self.settings.threshold] = 0.0
+        if self._alarm is not None:
+            # each sum's last zero dates the change; one that noise lifted just before it dates it a
+            # block early, so the drift is dated by the median over the statistics still shifted
+            held = sorted(self._sustained())
+            onset = held[len(held) // 2] if held else self._alarm
+            if window.start_s >= onset - 0.25 * self.window_s:
+                if held:
+                    events.append(self._drift(window, onset))
+                    self._reset()
+                else:  # a transient (an impact, a stall) the rig came back from: no drift
+                    self._alarm = None
+                    self._up[self._up > self.settings.threshold] = 0.0
+                    self._down[self._down > self.settings.threshold] = 0.0
         return events
 
     def _margin(self, window) -> float:
@@ -324,8 +328,8 @@ class DriftMonitor:
         self._blocks = [b for b in self._blocks if b[0] >= last.end_s]
         return [event]
 
-    def _sustained(self) -> list[tuple[float, float]]:
-        """``(sum, onset)`` of every sum over the decision interval whose feature is still shifted its
+    def _sustained(self) -> list[float]:
+        """The onset of every sum over the decision interval whose feature is still shifted its
         way, by ``reported_sd``, over the last :data:`SUSTAINED_BLOCKS` blocks.
 
         Every sum over it is asked, not only the first to cross: at a seam or an impact one feature
@@ -333,7 +337,7 @@ class DriftMonitor:
         """
         s = self.settings
         latest = (np.nanmean([m for _, m in self._since[-SUSTAINED_BLOCKS:]], axis=0) - self._mu) / self._sd
-        return [(float(sums[j]), float(starts[j]))
+        return [float(starts[j])
                 for sums, starts, sign in ((self._up, self._up_start, 1.0), (self._down, self._down_start, -1.0))
                 for j in np.flatnonzero(sums > s.threshold) if sign * latest[j] >= s.reported_sd]
 

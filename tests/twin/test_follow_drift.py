@@ -16,12 +16,13 @@ Measured (bank below, seeds 9101; the rule for a change of condition is
 * SS-M: the windows' label moves to SS-H by a margin of 0.10-0.19 over SS-M (posterior about 0.5
   against 0.4) although the downhole truth stays SS-M: a marginal relabel, so the drift is reported
   (onset 88 s, known at 109 s) with those posteriors, and no change of condition.
-* WH-M: strict xfail.  The label moves to WH-L by a margin of at most 0.03 (no change of condition
-  is reported), but the nominal run itself is not stationary: its lateral spread falls by 4
-  reference standard deviations from 80 s on (the posterior of WH-M from 0.67 to 0.36), so the
-  control raises a drift (onset 80 s, known at 124 s), while on the changed rig that fall is about
-  half as large and the CUSUM reaches only 10.6 of its decision interval 20 by 130 s.
-* The BB-M, SS-L and SS-M controls: no alarm and only the starting condition.
+* WH-M: the drift is found at 88 s and known at 109 s, by the motor current's level (about 100 of
+  its block standard deviations up; the speed's level as far down), the label staying.  Its
+  control raises nothing (largest CUSUM sum 5.8 of the decision interval 30), although the run's
+  lateral spread falls by 4 one-block standard deviations from 80 s on: those block means are
+  autocorrelated (lag-1 0.73 in the reference), the regime switching of the whirl itself, which
+  the reference's long-run spread (:func:`classifiers.drift.long_run_sd`) takes in.
+* The BB-M, SS-L, SS-M and WH-M controls: no alarm and only the starting condition.
 * Real changes at 90 s: SS-M -> SS-H is known at 109 s (margin 0.46-0.78 once past the
   transition); BB-M -> NORMAL goes through UNKNOWN windows at the seam (known at 104 s), NORMAL
   (posterior 0.42) is known at 119 s; NORMAL -> WH-M is known as WH-L at 114 s and settles to WH-M
