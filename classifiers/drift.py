@@ -75,7 +75,7 @@ SUSTAINED_BLOCKS = 3
 MAX_AUTOCORRELATION = 0.9
 
 
-def long_run_sd(blocks: np.ndarray) -> np.ndarray:
+def long_run_sd(blocks: np.ndarray, group: np.ndarray) -> np.ndarray:
     """Standard deviation of the running mean of block means, per feature, from ``blocks`` (n, n_features).
 
     Block means of a condition that wanders slowly (a whirl's lateral regime) are autocorrelated, so
@@ -83,13 +83,18 @@ def long_run_sd(blocks: np.ndarray) -> np.ndarray:
     scaled by ``sqrt((1 + rho) / (1 - rho))``, the long-run to one-block ratio of an AR(1) series
     with the blocks' lag-1 autocorrelation ``rho`` (Box, Jenkins & Reinsel, *Time Series Analysis*,
     Section 3.2; the CUSUM on autocorrelated data, Montgomery Section 10.4); a negative ``rho`` is
-    taken as none.
+    taken as none.  ``rho`` is the largest in each ``group`` (a label per feature): the statistics of
+    how one channel fluctuates (spread, kurtosis, frequency, spin harmonic) are of one vibration and
+    wander together when its regime switches, while 15 blocks give each alone a standard error of
+    about 0.25 (WH-L seed 9103's reference: lateral spread 0.09, lateral mean frequency 0.76; the
+    spread's over 130 s, 0.81).  A level (current, speed) is the operating balance, a group of its own.
     """
     sd = np.nanstd(blocks, axis=0, ddof=1)
     deviation = np.nan_to_num(blocks - np.nanmean(blocks, axis=0))
     power = (deviation ** 2).sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = np.where(power > 0, (deviation[1:] * deviation[:-1]).sum(axis=0) / power, 0.0)
+    rho = np.array([rho[group == g].max() for g in group])
     rho = np.clip(rho, 0.0, MAX_AUTOCORRELATION)
     return sd * np.sqrt((1 + rho) / (1 - rho))
 
@@ -211,6 +216,9 @@ class DriftMonitor:
     def __init__(self, feature_names, scaler_mean: np.ndarray, scaler_scale: np.ndarray, frame_s: float,
                  window_s: float, settings: DriftSettings = DriftSettings()):
         self.feature_names = tuple(feature_names)
+        # the autocorrelation groups of long_run_sd: a level alone, the rest of a channel together
+        groups = [name if name.endswith(".mean") else name.split(".")[0] for name in self.feature_names]
+        self._group = np.array([groups.index(g) for g in groups])
         self.scaler_mean = np.asarray(scaler_mean, dtype=float)
         self.scaler_scale = np.asarray(scaler_scale, dtype=float)
         self.settings = settings
@@ -348,7 +356,7 @@ class DriftMonitor:
             if len(self._reference) == self.reference_blocks:
                 ref = np.array(self._reference)
                 self._mu = np.nanmean(ref, axis=0)
-                self._sd = np.maximum(long_run_sd(ref), s.min_sd)
+                self._sd = np.maximum(long_run_sd(ref, self._group), s.min_sd)
             return
         x = np.nan_to_num((mean - self._mu) / self._sd)
         self._since.append((start, mean))
