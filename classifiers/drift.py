@@ -28,13 +28,14 @@ alarm rate, measured on stationary simulated data (``tests/benchmarks/bench_drif
 A condition's own slow wandering is not a drift, and the reference tells it apart by how the
 statistic moves, not by which statistic it is.  Measured on six seeds of WH-M and of WH-L (the
 first 60 s of 4 s blocks): a whirl's lateral spread switches regime over minutes, so its block
-means are autocorrelated (lag-1 0.67-0.78 in WH-M's reference, 0.8-0.9 over 130 s) and wander by up
-to 4 of the reference's standard deviations with the rig unchanged, while the motor current's level
-holds within 0.4 of them (lag-1 0-0.3).  So ``sd`` is the *long-run* standard deviation
-(:func:`long_run_sd`): a sum of autocorrelated deviations grows as one of that spread.  A 30 % rise
-of bit friction moves the whirl's current level by 0.085-0.093 scaled units, about 100 of its
-block standard deviations (0.0006-0.0009); ``min_sd`` is set below that (it was 0.05, which made the
-rise 1.8 "standard deviations" and the drift undetectable within 40 s).
+means are autocorrelated (lag-1 0.63-0.78 in WH-M's reference, 0.8-0.9 over 130 s) and wander by up
+to 4.2 (WH-M) and 4.6 (WH-L) of the reference's standard deviations with the rig unchanged, while the
+motor current's level holds within 0.4 of them (lag-1 between -0.4 and 0.3).  So ``sd`` is the
+*long-run* standard deviation (:func:`long_run_sd`): a sum of autocorrelated deviations grows as
+one of that spread, the autocorrelation taken over the statistics of how a channel fluctuates
+together.  A 30 % rise of bit friction moves the whirl's current level by 0.085-0.093 scaled
+units, 100-180 of its block standard deviations (0.0006-0.0009); ``min_sd`` is set below that (a
+floor of 0.05 would make the rise 1.8 "standard deviations" and the drift undetectable within 40 s).
 
 A **change of condition** is a persistent claim, as condition monitoring makes it: one label other
 than the condition's in :attr:`DriftSettings.persistence` consecutive sane windows, dated to the
@@ -112,13 +113,15 @@ class DriftSettings:
     slack : float
         CUSUM slack ``k``, reference standard deviations (half the shift to detect).
     threshold : float
-        CUSUM decision interval ``h``, reference standard deviations.  On 27 stationary simulated
-        recordings of 130 s (ten classes; six seeds each of WH-M and WH-L) and three spliced
-        changes of condition, no drift was raised; the largest sum reached was 19.9, in WH-L, whose
-        lateral spread wandered by 4.6 reference standard deviations from 90 s on, against at most
-        13 in the others.  Each of 12 rigs whose bit friction rose 30 % (BB-M, SS-L, SS-M x 2,
-        WH-L x 3, WH-M x 5) had a sum of at least 38.8 by its first tested window after the rise
-        (``tests/benchmarks/bench_drift.py``).  30 lies between.
+        CUSUM decision interval ``h``, reference standard deviations.  Measured with
+        ``tests/benchmarks/bench_drift.py`` (the bank of ``tests/twin/test_follow_drift.py``, 130 s
+        files made as there): on 18 controls (the rig unchanged, spliced to itself: WH-M and WH-L
+        on six seeds each, BB-M, SS-L and SS-M on two) no drift was raised and the largest sum
+        reached was 8.4 (WH-L's lateral spread), while each of the 18 rigs of the same seeds whose
+        bit friction rose 30 % had a sum of at least 38.8 before its drift was known (found at
+        88 s for the rise at 90 s, known at 109 s, in every one); three real changes of condition
+        raised no drift.  30 lies between, nearer the drifts: with the one-block spread instead of
+        the long-run one, WH-L's control of seed 9103 reaches 19.9 and WH-M's of 9101 alarms.
     min_sd : float
         Smallest reference standard deviation of a block mean, in the bank's scaled feature units:
         a feature pinned at its noise floor has almost none, and any rounding would be a "shift".

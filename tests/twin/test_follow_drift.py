@@ -16,12 +16,14 @@ Measured (bank below, seeds 9101; the rule for a change of condition is
 * SS-M: the windows' label moves to SS-H by a margin of 0.10-0.19 over SS-M (posterior about 0.5
   against 0.4) although the downhole truth stays SS-M: a marginal relabel, so the drift is reported
   (onset 88 s, known at 109 s) with those posteriors, and no change of condition.
-* WH-M: the drift is found at 88 s and known at 109 s, by the motor current's level (about 100 of
-  its block standard deviations up; the speed's level as far down), the label staying.  Its
-  control raises nothing (largest CUSUM sum 5.8 of the decision interval 30), although the run's
-  lateral spread falls by 4 one-block standard deviations from 80 s on: those block means are
-  autocorrelated (lag-1 0.73 in the reference), the regime switching of the whirl itself, which
-  the reference's long-run spread (:func:`classifiers.drift.long_run_sd`) takes in.
+* WH-M: the drift is found at 88 s and known at 109 s, by the motor current's level, 0.118 ->
+  0.129 A (about 100 of its one-block standard deviations, 15 of the floor ``min_sd``), the label
+  staying WH-M.  Its control raises nothing (largest CUSUM sum 5.8 of the decision interval 30),
+  although the run's lateral spread falls by 4 one-block standard deviations from 80 s on: those
+  block means are autocorrelated (lag-1 0.73 in the reference), the regime switching of the whirl
+  itself, which the reference's long-run spread (:func:`classifiers.drift.long_run_sd`) takes in.
+  Over six seeds of WH-M and of WH-L, and two of BB-M, SS-L and SS-M, every rise is found the same
+  way and no control raises a drift (``tests/benchmarks/bench_drift.py``).
 * The BB-M, SS-L, SS-M and WH-M controls: no alarm and only the starting condition.
 * Real changes at 90 s: SS-M -> SS-H is known at 109 s (margin 0.46-0.78 once past the
   transition); BB-M -> NORMAL goes through UNKNOWN windows at the seam (known at 104 s), NORMAL
