@@ -35,7 +35,7 @@ Measured (bank below, seeds 9101; the rule for a change of condition is
   for the true x 1.3, and bit_mu_c is reported as moved.  In the condition's own prior (up to 0.368)
   the after calibration was pinned at its edge (0.367, 90 % in 0.366-0.368): hence
   :func:`orchestrator.twin.follow.drifted_prior`.
-Runtime: 1681 s on a loaded machine (load average 15-19), 594 s of it the training set and the bank.
+Runtime: 1452 s on a loaded machine (load average 7-10), 375 s of it the training set and the bank.
 The recalibration test alone: 1194 s wall at load 17-28 (353 CPU-s) with the evaluations in the
 cache, most of it the training set, the bank and the friction step's two runs; its two
 calibrations (30 runs of 41 s before the onset, 30 of 21 s after it) cost 185 CPU-s more (14 min
