@@ -16,12 +16,15 @@ Measured (bank below, seeds 9101; the rule for a change of condition is
 * SS-M: the windows' label moves to SS-H by a margin of 0.10-0.19 over SS-M (posterior about 0.5
   against 0.4) although the downhole truth stays SS-M: a marginal relabel, so the drift is reported
   (onset 88 s, known at 109 s) with those posteriors, and no change of condition.
-* WH-M: strict xfail.  The label moves to WH-L by a margin of at most 0.03 (no change of condition
-  is reported), but the nominal run itself is not stationary: its lateral spread falls by 4
-  reference standard deviations from 80 s on (the posterior of WH-M from 0.67 to 0.36), so the
-  control raises a drift (onset 80 s, known at 124 s), while on the changed rig that fall is about
-  half as large and the CUSUM reaches only 10.6 of its decision interval 20 by 130 s.
-* The BB-M, SS-L and SS-M controls: no alarm and only the starting condition.
+* WH-M: the drift is found at 88 s and known at 109 s, by the motor current's level, 0.118 ->
+  0.129 A (about 100 of its one-block standard deviations, 15 of the floor ``min_sd``), the label
+  staying WH-M.  Its control raises nothing (largest CUSUM sum 5.8 of the decision interval 30),
+  although the run's lateral spread falls by 4 one-block standard deviations from 80 s on: those
+  block means are autocorrelated (lag-1 0.73 in the reference), the regime switching of the whirl
+  itself, which the reference's long-run spread (:func:`classifiers.drift.long_run_sd`) takes in.
+  Over six seeds of WH-M and of WH-L, and two of BB-M, SS-L and SS-M, every rise is found the same
+  way and no control raises a drift (``tests/benchmarks/bench_drift.py``).
+* The BB-M, SS-L, SS-M and WH-M controls: no alarm and only the starting condition.
 * Real changes at 90 s: SS-M -> SS-H is known at 109 s (margin 0.46-0.78 once past the
   transition); BB-M -> NORMAL goes through UNKNOWN windows at the seam (known at 104 s), NORMAL
   (posterior 0.42) is known at 119 s; NORMAL -> WH-M is known as WH-L at 114 s and settles to WH-M
@@ -32,7 +35,7 @@ Measured (bank below, seeds 9101; the rule for a change of condition is
   for the true x 1.3, and bit_mu_c is reported as moved.  In the condition's own prior (up to 0.368)
   the after calibration was pinned at its edge (0.367, 90 % in 0.366-0.368): hence
   :func:`orchestrator.twin.follow.drifted_prior`.
-Runtime: 1681 s on a loaded machine (load average 15-19), 594 s of it the training set and the bank.
+Runtime: 1452 s on a loaded machine (load average 7-10), 375 s of it the training set and the bank.
 The recalibration test alone: 1194 s wall at load 17-28 (353 CPU-s) with the evaluations in the
 cache, most of it the training set, the bank and the friction step's two runs; its two
 calibrations (30 runs of 41 s before the onset, 30 of 21 s after it) cost 185 CPU-s more (14 min
@@ -63,10 +66,6 @@ pytestmark = pytest.mark.slow
 SEED = 9101
 CHANGE_S, AFTER_S = 90.0, 40.0
 
-NOT_STATIONARY = pytest.mark.xfail(strict=True, reason="the WH-M run's own lateral spread falls by 4 sd from 80 s: "
-                                                       "the control raises a drift, the changed rig none in 40 s")
-
-
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
     root = tmp_path_factory.mktemp("drift")
@@ -95,7 +94,7 @@ def _follow_live(table, model, tmp_path):
     return state
 
 
-@pytest.mark.parametrize("scenario", ["BB-M", "SS-L", "SS-M", pytest.param("WH-M", marks=NOT_STATIONARY)])
+@pytest.mark.parametrize("scenario", ["BB-M", "SS-L", "SS-M", "WH-M"])
 def test_a_30_percent_rise_of_bit_friction_is_a_drift_not_a_change_of_condition(scenario, model, tmp_path):
     control, info = _friction_step(scenario, 1.0)
     state = _follow_live(control, model, tmp_path / "control")
