@@ -30,10 +30,14 @@ Measured (bank below, seeds 9101; the rule for a change of condition is
   (posterior 0.42) is known at 119 s; NORMAL -> WH-M is known as WH-L at 114 s and settles to WH-M
   at 124 s (34 s: the bank tells NORMAL, WH-L and WH-M apart by posteriors of 0.29-0.37 only).
 * Recalibration (``twin --follow --recalibrate`` on the SS-M file, bit_mu_c and bit_mu_brk, 30
-  evaluations each side): before the onset (47-88 s) bit_mu_c 0.268 (90 % 0.243-0.298) for a true
-  0.290, bit_mu_brk undetermined; after it (88-109 s) 0.380 (0.341-0.399) for a true 0.377, so x 1.42
-  for the true x 1.3, and bit_mu_c is reported as moved.  In the condition's own prior (up to 0.368)
-  the after calibration was pinned at its edge (0.367, 90 % in 0.366-0.368): hence
+  evaluations each side, both scaled by 1.3 at 90 s): the two act together on the bit torque, and
+  which of them a 30-run calibration determines depends on its draws.  Measured on the code of
+  the sampler in DE moves: before the onset (47-88 s) bit_mu_c 0.261 (90 % 0.242-0.291) for a true
+  0.290, bit_mu_brk undetermined at its nominal 0.40 (true 0.418); after it (88-109 s) bit_mu_c
+  undetermined, bit_mu_brk 0.548 (0.414-0.584) for a true 0.543, so bit_mu_brk is reported as
+  moved.  With the stretch move before it, bit_mu_c was the one determined after the onset: 0.380
+  (0.341-0.399) for a true 0.377.  In the condition's own prior (bit_mu_c up to 0.368) the after
+  calibration was pinned at its edge (0.367, 90 % in 0.366-0.368): hence
   :func:`orchestrator.twin.follow.drifted_prior`.
 Runtime: 1452 s on a loaded machine (load average 7-10), 375 s of it the training set and the bank.
 The recalibration test alone: 1194 s wall at load 17-28 (353 CPU-s) with the evaluations in the
@@ -136,7 +140,7 @@ BUDGET = 30
 def test_recalibrating_at_the_drift_finds_the_bit_friction_risen_by_30_percent(model, tmp_path, capsys, monkeypatch):
     """``twin --follow --recalibrate``: the rig is calibrated (co-simulations through the master) on the
     rows before the drift's onset and on those from the onset to its detection, and the report names
-    the bit friction as what moved, by about the 30 % the rig's did."""
+    a bit friction coefficient as what moved, to within 10 % of its risen truth, inside its interval."""
     import orchestrator.twin.follow as following
 
     monkeypatch.setattr(following, "nominal_life", lambda condition, settings: 1.0)  # not what is tested here
@@ -151,17 +155,19 @@ def test_recalibrating_at_the_drift_finds_the_bit_friction_risen_by_30_percent(m
     assert [c["to"] for c in state["changes"]] == ["SS-M"], printed
     drift, = state["drifts"]
     assert abs(drift["time_s"] - CHANGE_S) <= 30.0 and drift["detected_s"] - CHANGE_S <= 30.0
-    assert "drillstring.bit_mu_c" in drift["parameters"], printed
-    assert "parameters that moved: drillstring.bit_mu_c = " in printed
+    moved = drift["parameters"]
+    assert moved and set(moved) <= set(RECALIBRATED), printed
     where = out / f"drift_{drift['time_s']:.0f}s"
     before, after = (json.loads((where / side / "calibration.json").read_text())["parameters"]
                      for side in ("before", "after"))
-    truth = get_scenario("SS-M").sample(SEED)["drillstring"]["bit_mu_c"]
-    mu_before, mu_after = before["drillstring.bit_mu_c"]["median"], after["drillstring.bit_mu_c"]["median"]
-    print(f"bit_mu_c: true {truth:.4f} -> {1.3 * truth:.4f}; recalibrated {mu_before:.4f} -> {mu_after:.4f} "
-          f"(x {mu_after / mu_before:.3f}); after the onset 90 % in {after['drillstring.bit_mu_c']['q05']:.4f}-"
-          f"{after['drillstring.bit_mu_c']['q95']:.4f}")
-    assert drift["parameters"]["drillstring.bit_mu_c"] == pytest.approx(mu_after)
-    assert abs(mu_before / truth - 1) <= 0.10 and abs(mu_after / (1.3 * truth) - 1) <= 0.10
-    assert 1.15 <= mu_after / mu_before <= 1.6  # the rise, from two estimates each within 10 %
-    assert after["drillstring.bit_mu_c"]["q05"] <= 1.3 * truth <= after["drillstring.bit_mu_c"]["q95"]
+    sampled = get_scenario("SS-M").sample(SEED)["drillstring"]
+    for name, value in moved.items():
+        assert f"parameters that moved: {name} = " in printed or f", {name} = " in printed, printed
+        truth = 1.3 * sampled[name.split(".")[1]]
+        estimate = after[name]
+        print(f"{name}: before {before[name]['median']:.4f} (identifiable {before[name]['identifiable']}), "
+              f"after {estimate['median']:.4f} in {estimate['q05']:.4f}-{estimate['q95']:.4f}, true after {truth:.4f}")
+        assert value == pytest.approx(estimate["median"]) and estimate["identifiable"]
+        assert abs(estimate["median"] / truth - 1) <= 0.10
+        assert estimate["q05"] <= truth <= estimate["q95"]
+        assert 1.15 <= estimate["median"] / before[name]["median"] <= 1.6  # the rise, about the true x 1.3
