@@ -19,7 +19,8 @@ file re-read and re-classified) on the first 600 s.
 
 ``--false-alarms`` runs the drift monitor on stationary recordings (one condition, parameters
 fixed) and prints the alarms per hour of monitored data and the largest CUSUM statistic reached,
-the figure the decision interval ``DriftSettings.threshold`` is set against.
+against the decision interval ``DriftSettings.threshold`` (set from ``bench_drift.py``'s controls and
+friction rises).
 """
 
 from __future__ import annotations
