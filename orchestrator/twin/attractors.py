@@ -12,6 +12,8 @@ Its prognosis is the weighted median and 5-95 % interval over the members.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from fmus.errors import InputError
@@ -95,13 +97,24 @@ def weighted_quantiles(values, weights, q) -> np.ndarray:
 FIGURES = ("Fz", "Mz", "bending", "equivalent_stress_Pa", "min_life_s")
 #: The :data:`FIGURES` that take a fatigue prognosis.
 FATIGUE_FIGURES = ("equivalent_stress_Pa", "min_life_s")
+#: The load amplitudes of :data:`FIGURES`, and the load columns each is the std of.
+CHANNELS = ("Fz", "Mz", "bending")
+CHANNEL_LOADS = {"Fz": ("Fz",), "Mz": ("Mz",), "bending": ("Mx", "My")}
 
 
-def load_figures(loads) -> dict:
-    """Std of Fz, Mz and the bending moment |(Mx, My)| of ``loads`` (after the start-up) [N, N.m, N.m]."""
+def _amplitudes(loads) -> dict:
     bending = np.hypot(loads["Mx"].to_numpy(float), loads["My"].to_numpy(float))
     return {"Fz": float(np.std(loads["Fz"], ddof=1)), "Mz": float(np.std(loads["Mz"], ddof=1)),
             "bending": float(np.std(bending, ddof=1))}
+
+
+def load_figures(loads) -> dict:
+    """Std of Fz, Mz and the bending moment |(Mx, My)| of ``loads`` (after the start-up) [N, N.m,
+    N.m], and under ``"halves"`` each one's log std over the first half of the record minus the
+    second's (what a finite record leaves undetermined, :func:`ensemble_figures`)."""
+    half = len(loads) // 2
+    first, second = _amplitudes(loads.iloc[:half]), _amplitudes(loads.iloc[half:])
+    return {**_amplitudes(loads), "halves": {c: float(np.log(first[c] / second[c])) for c in CHANNELS}}
 
 
 def member_figures(loads, life: dict) -> dict:
@@ -174,18 +187,72 @@ def ensemble_weights(members: list, observed: dict | None, scale: dict | None = 
 REGRESSION_SHARE = 0.5
 #: Least number of members per statistic for a regression adjustment.
 REGRESSION_MEMBERS_PER_STATISTIC = 2
+#: Two-sided 90 % of a normal distribution: the 5-95 % interval is the median -+ this many sds.
+Z90 = 1.6448536269514722
 
 
-def regression_adjusted(log_values, differences) -> np.ndarray | None:
+@dataclass(frozen=True)
+class Adjustment:
+    """A load amplitude's regression adjustment (:func:`regression_adjustment`) and whether it helps.
+
+    ``values`` are the members' log amplitudes moved to the measurement (fit + leave-one-out
+    residual); ``shift`` the move it makes to the weighted members, ``-beta . zbar`` (``zbar`` the
+    weighted mean of their scaled differences), and ``shift_se`` that move's standard error from the
+    fit's covariance. ``applied`` when ``|shift| > shift_se``: left out, the shift is the bias the
+    weights alone keep; taken, its error is ``shift_se``; so the adjustment helps, in expected squared
+    error, where the move it makes exceeds its own uncertainty (a move within its noise is the noise
+    of a fit that extrapolates). ``residual_var`` is the weighted
+    variance of ``values`` under the regression's kernel (the members the statistics do not tell apart).
+    """
+
+    values: np.ndarray
+    shift: float
+    shift_se: float
+    residual_var: float
+
+    @property
+    def applied(self) -> bool:
+        return abs(self.shift) > self.shift_se
+
+    @property
+    def error_var(self) -> float:
+        """Squared error of the reading the guard chooses, at the measurement: ``shift_se**2``
+        applied; declined, the bias the weights keep, whose estimate ``shift**2 - shift_se**2``
+        (``E[shift^2]`` is the bias squared plus ``shift_se**2``) is negative there: none."""
+        return self.shift_se**2 if self.applied else 0.0
+
+
+def regression_kernel(differences) -> np.ndarray:
+    """Weights of the members in the regression adjustment, summing to 1: the ABC kernel
+    (:func:`member_weights`) on their scaled ``differences``, keeping :data:`REGRESSION_SHARE` of them."""
+    z = np.asarray(differences, float)
+    return member_weights(z, np.zeros(z.shape[1]), np.ones(z.shape[1]), kept_share=REGRESSION_SHARE, kept_most=np.inf)
+
+
+def regression_adjustment(log_values, differences, weights) -> Adjustment | None:
     """``log_values`` (one per member) moved to the measurement's statistics by the local-linear
-    regression adjustment of Beaumont, Zhang and Balding (2002): the fit's value at the measurement
-    plus each member's residual, ``log v - beta . z``, with ``beta`` the weighted ridge regression of
-    ``log v`` on the scaled differences ``z`` (:func:`scaled_differences`) under a kernel keeping
-    :data:`REGRESSION_SHARE` of the members, its penalty chosen by generalised cross-validation
-    (scikit-learn's ``RidgeCV``). The residuals are the leave-one-out ones (``r / (1 - h)``, ``h``
-    the fit's leverage): in-sample residuals of a fit with many statistics understate the scatter,
-    and the interval with them. None for an ensemble with fewer than
-    :data:`REGRESSION_MEMBERS_PER_STATISTIC` members per statistic.
+    regression adjustment of Beaumont, Zhang and Balding (2002), and its guard.
+
+    The adjusted values are the fit's value at the measurement plus each member's residual,
+    ``log v - beta . z``, with ``beta`` the weighted ridge regression of ``log v`` on the scaled
+    differences ``z`` (:func:`scaled_differences`) under a kernel keeping :data:`REGRESSION_SHARE` of
+    the members, its penalty chosen by generalised cross-validation (scikit-learn's ``RidgeCV``). The
+    residuals are the leave-one-out ones (``r / (1 - h)``, ``h`` the fit's leverage): in-sample
+    residuals of a fit with many statistics understate the scatter, and the interval with them.
+
+    The guard (:attr:`Adjustment.applied`) compares the move the fit makes to the ``weights``'
+    members, ``-beta . zbar``, with its standard error from the slopes' posterior covariance
+    ``s2 G^-1`` (``G = C' W C + alpha I``, ``C`` the centred differences, ``s2`` the weighted
+    residual variance over the fit's residual degrees of freedom; the ridge penalty read as a
+    Gaussian prior on the slopes, Bishop 2006, section 3.3). The estimator's own covariance
+    ``s2 G^-1 C' W C G^-1`` would not do: along a direction the members hardly span, the penalty
+    pulls the slope to zero and its variance with it, and what is uncertain there is the slope's
+    bias, which the prior's share of ``G^-1`` carries. Where the measurement
+    lies off the members' cloud along a direction they hardly span, the fit extrapolates: the move is
+    large and its error larger (WH-L's bending: +0.74 in log, standard error 5.7), and the guard
+    keeps the weights' reading.
+
+    None for an ensemble with fewer than :data:`REGRESSION_MEMBERS_PER_STATISTIC` members per statistic.
 
     Why: the weights alone stop at the resolution of the statistics' noise: the closest members may
     lie on a neighbouring attractor whose loads differ by 10 %, while across the ensemble the load
@@ -198,14 +265,20 @@ def regression_adjusted(log_values, differences) -> np.ndarray | None:
     v = np.asarray(log_values, float)
     if len(v) < REGRESSION_MEMBERS_PER_STATISTIC * z.shape[1]:
         return None
-    w = len(v) * member_weights(z, np.zeros(z.shape[1]), np.ones(z.shape[1]), kept_share=REGRESSION_SHARE,
-                                kept_most=np.inf)
+    w = len(v) * regression_kernel(z)
     fit = RidgeCV(alphas=np.logspace(-3, 3, 25)).fit(z, v, sample_weight=w)
     centred = z - np.average(z, axis=0, weights=w)
-    gram = centred.T @ (w[:, None] * centred) + fit.alpha_ * np.eye(z.shape[1])
-    leverage = w * (1.0 / w.sum() + np.einsum("ij,ij->i", centred, np.linalg.solve(gram, centred.T).T))
-    residual = (v - fit.predict(z)) / np.maximum(1.0 - leverage, 1e-3)
-    return fit.intercept_ + residual
+    cwc = centred.T @ (w[:, None] * centred)
+    gram_inv = np.linalg.inv(cwc + fit.alpha_ * np.eye(z.shape[1]))
+    leverage = w * (1.0 / w.sum() + np.einsum("ij,jk,ik->i", centred, gram_inv, centred))
+    fitted = fit.predict(z)
+    dof = max(w.sum() - leverage.sum(), 1.0)
+    s2 = float(np.sum(w * (v - fitted) ** 2) / dof)
+    adjusted = fit.intercept_ + (v - fitted) / np.maximum(1.0 - leverage, 1e-3)
+    zbar = np.average(z, axis=0, weights=np.asarray(weights, float))
+    shift_se = float(np.sqrt(s2 * zbar @ gram_inv @ zbar))
+    mean = np.average(adjusted, weights=w)
+    return Adjustment(adjusted, float(-fit.coef_ @ zbar), shift_se, float(np.average((adjusted - mean) ** 2, weights=w)))
 
 
 def carrying(weights, share: float = CARRIED, most: int = MAX_PROGNOSED) -> list[int]:
@@ -217,35 +290,146 @@ def carrying(weights, share: float = CARRIED, most: int = MAX_PROGNOSED) -> list
     return order[: min(n, most, len(w))].tolist()
 
 
-def ensemble_figures(members: list, weights, differences=None) -> dict:
-    """Per figure of :data:`FIGURES`, the weighted median and 5-95 % interval over ``members``
-    (``{"median", "q05", "q95"}``, taken on the figure's logarithm, and ``"adjusted"``).
+def channel_adjustments(members: list, weights, differences) -> dict:
+    """Per load amplitude (``"Fz"``, ``"Mz"``, ``"bending"``), its :func:`regression_adjustment` over
+    ``members`` under ``weights``, None where none is made (no ``differences``, or too few members)."""
+    if differences is None:
+        return dict.fromkeys(CHANNELS)
+    return {c: regression_adjustment(np.log([m[c] for m in members]), differences, weights) for c in CHANNELS}
 
-    With the members' scaled ``differences`` from the measurement's statistics
-    (:func:`scaled_differences`), each load amplitude is first moved to the measurement by
-    :func:`regression_adjusted` (``"adjusted": True``). A member whose stress and life are None (no
-    fatigue prognosis: it was not among the :func:`carrying` ones) counts in the load amplitudes
-    only, the others' weights renormalised for the rest; those are taken as they are, as the few
-    members with a fatigue prognosis are too few for a regression on the statistics.
-    """
-    w = np.asarray(weights, float)
-    out = {}
-    for f in FIGURES:
-        have = np.array([m.get(f) is not None for m in members])
-        if not have.any():
-            raise ValueError(f"no member of the ensemble has its {f}")
-        v = np.log(np.array([m[f] for m, h in zip(members, have) if h], float))
-        adjusted = None
-        if differences is not None and have.all() and f not in FATIGUE_FIGURES:
-            adjusted = regression_adjusted(v, differences)
-        q = weighted_quantiles(v if adjusted is None else adjusted, w[have], [0.05, 0.5, 0.95])
-        q = np.exp(q)
-        out[f] = {"q05": float(q[0]), "median": float(q[1]), "q95": float(q[2]), "adjusted": adjusted is not None}
+
+def load_scales(members: list, adjustments: dict) -> list[dict]:
+    """Per member, ``{channel: adjusted / raw amplitude}`` for each channel whose adjustment the guard
+    applies (:attr:`Adjustment.applied`): what :func:`scaled_history` scales its loads by before the
+    fatigue, so that its stress and life follow its adjusted amplitudes."""
+    applied = {c: a for c, a in adjustments.items() if a is not None and a.applied}
+    return [{c: float(np.exp(a.values[i] - np.log(m[c]))) for c, a in applied.items()} for i, m in enumerate(members)]
+
+
+def scaled_history(loads, scales: dict):
+    """``loads`` with each channel's load columns (:data:`CHANNEL_LOADS`) scaled about their means
+    by ``scales[channel]``: the std of Fz and Mz scale by it exactly; the bending moment's, the std of
+    ``|(Mx, My)|``, too where its mean is small against its swing or large against it (a whirl about
+    the axis, or a steady bend with a small oscillation), the two motions of the drillstring."""
+    out = loads.copy()
+    for channel, k in scales.items():
+        for column in CHANNEL_LOADS[channel]:
+            x = out[column].to_numpy(float)
+            out[column] = x.mean() + k * (x - x.mean())
     return out
 
 
-def ensemble_prognosis(members: list, observed: dict | None, scale: dict | None = None) -> dict:
+def _record_var(members: list, weights, channel: str) -> float:
+    """Variance of a member's log amplitude of ``channel`` from the finiteness of its record, from the
+    halves of the members' runs (``"halves"``: log std of the first half minus the second's): the
+    halves' variances are twice the whole run's, so ``E[d^2] / 4``; 0 for members without halves."""
+    d = [m.get("halves", {}).get(channel) for m in members]
+    if any(x is None for x in d):
+        return 0.0
+    return float(np.average(np.square(d), weights=weights) / 4.0)
+
+
+def _parts(x, w, spread_w, record_var: float, record_ratio: float, error_var: float) -> dict:
+    """The variances of a figure's log around the weighted median of ``x`` under ``w``, by what
+    causes them (see :func:`ensemble_figures`)."""
+    spread = float(np.average((x - np.average(x, weights=spread_w)) ** 2, weights=spread_w))
+    n_eff = 1.0 / np.sum(np.asarray(w) ** 2)
+    return {"fit": error_var, "attractor": max(spread - record_var, 0.0), "record": record_var * record_ratio,
+            "median": 0.5 * np.pi * spread / n_eff}
+
+
+def _band(median: float, parts: dict) -> dict:
+    sd = float(np.sqrt(sum(parts.values())))
+    return {"q05": float(np.exp(median - Z90 * sd)), "median": float(np.exp(median)),
+            "q95": float(np.exp(median + Z90 * sd)), "sd": {k: float(np.sqrt(v)) for k, v in parts.items()}}
+
+
+def ensemble_figures(members: list, weights, differences=None, record_ratio: float = 1.0,
+                     section: dict | None = None) -> dict:
+    """Per figure of :data:`FIGURES`, the weighted median and 5-95 % interval over ``members``
+    (``{"median", "q05", "q95", "adjusted", "sd"}``, on the figure's logarithm).
+
+    Load amplitudes: with the members' scaled ``differences`` from the measurement's statistics
+    (:func:`scaled_differences`), each is moved to the measurement by :func:`regression_adjustment`
+    where its guard finds that this helps (``"adjusted"``, with ``"shift"`` and ``"shift_se"``). The
+    median is the weighted median of the chosen reading; the interval is that median -+
+    :data:`Z90` sds of the normal whose variance sums what the few effective members leave out
+    (``"sd"``, each part's sd in log):
+
+    - ``fit``: the chosen reading's error at the measurement (:attr:`Adjustment.error_var`);
+    - ``attractor``: the spread of the members the statistics do not tell apart (the variance of
+      the chosen reading under the regression's kernel, :func:`regression_kernel`, or the weights
+      without differences), less their records' share: attractors and the posterior's parameters;
+    - ``record``: the chaos of the rig's finite record, the members' record variance
+      (:func:`_record_var`, from their halves) times ``record_ratio`` (the twin's run over the
+      measurement's length);
+    - ``median``: the weighted median's own sampling variance, ``pi / 2`` spread over the weights'
+      effective members.
+
+    Stress and life: over the members with a fatigue prognosis (of their loads scaled by their
+    adjustments, :func:`load_scales`), the others' weights renormalised. With ``section`` (the
+    nominal stress per unit of each amplitude, :func:`section_stresses`), their interval's parts are
+    the amplitudes' propagated: the stress's log moves with each amplitude's by its share of the
+    squared nominal stresses (a root-sum-square of the channels), the life's with the stress's by
+    the slope of log life on log stress over those members (weighted least squares: the life curve
+    as the members' load spectra meet it). Without it, or with fewer than three such members, the
+    weighted 5 % and 95 % quantiles of their own values.
+    """
+    w = np.asarray(weights, float)
+    z = None if differences is None else np.asarray(differences, float)
+    adjustments = channel_adjustments(members, w, z)
+    spread_w = w if z is None else regression_kernel(z)
+    out, channel_parts = {}, {}
+    for c in CHANNELS:
+        v = np.log([m[c] for m in members])
+        a = adjustments[c]
+        x = a.values if a is not None and a.applied else v
+        median = weighted_quantiles(x, w, [0.5])[0]
+        channel_parts[c] = _parts(x, w, spread_w, _record_var(members, w, c), record_ratio,
+                                  0.0 if a is None else a.error_var)
+        out[c] = {**_band(median, channel_parts[c]), "adjusted": bool(a is not None and a.applied),
+                  "shift": None if a is None else a.shift, "shift_se": None if a is None else a.shift_se}
+    have = np.array([m.get("min_life_s") is not None for m in members])
+    if not have.any():
+        raise ValueError("no member of the ensemble has its stress and life")
+    wf = w[have] / w[have].sum()
+    scaled = bool(any(m.get("load_scale") for m, h in zip(members, have) if h))
+    stress = np.log([m["equivalent_stress_Pa"] for m, h in zip(members, have) if h])
+    life = np.log([m["min_life_s"] for m, h in zip(members, have) if h])
+    slope = _slope(stress, life, wf) if section is not None else None
+    if slope is None:
+        for f, x in zip(FATIGUE_FIGURES, (stress, life)):
+            q = np.exp(weighted_quantiles(x, wf, [0.05, 0.5, 0.95]))
+            out[f] = {"q05": float(q[0]), "median": float(q[1]), "q95": float(q[2]), "adjusted": scaled, "sd": None}
+        return out
+    nominal = {c: section[c] * out[c]["median"] for c in CHANNELS}
+    share = {c: nominal[c] ** 2 / sum(s**2 for s in nominal.values()) for c in CHANNELS}
+    stress_parts = {p: sum(share[c] ** 2 * channel_parts[c][p] for c in CHANNELS) for p in channel_parts[CHANNELS[0]]}
+    out["equivalent_stress_Pa"] = {**_band(weighted_quantiles(stress, wf, [0.5])[0], stress_parts), "adjusted": scaled}
+    out["min_life_s"] = {**_band(weighted_quantiles(life, wf, [0.5])[0], {p: slope**2 * v for p, v in stress_parts.items()}),
+                         "adjusted": scaled, "slope": slope}
+    return out
+
+
+def _slope(x, y, w) -> float | None:
+    """Weighted least-squares slope of ``y`` on ``x``; None for fewer than three points or no spread in ``x``."""
+    if len(x) < 3 or np.ptp(x) == 0:
+        return None
+    xm, ym = np.average(x, weights=w), np.average(y, weights=w)
+    return float(np.sum(w * (x - xm) * (y - ym)) / np.sum(w * (x - xm) ** 2))
+
+
+def section_stresses(string_diameter: float) -> dict:
+    """Nominal stress per unit of each load amplitude in the string's solid section of diameter
+    ``string_diameter`` [m]: axial ``4 / (pi d^2)`` [Pa/N], torsional ``16 / (pi d^3)`` and bending
+    ``32 / (pi d^3)`` [Pa/(N.m)] (the beam formulas at the outer fibre)."""
+    d = float(string_diameter)
+    return {"Fz": 4.0 / (np.pi * d**2), "Mz": 16.0 / (np.pi * d**3), "bending": 32.0 / (np.pi * d**3)}
+
+
+def ensemble_prognosis(members: list, observed: dict | None, scale: dict | None = None, **figures) -> dict:
     """The ensemble's prognosis: :func:`ensemble_weights` and, under them, :func:`ensemble_figures`
-    (each member needs its :data:`FIGURES` and its ``"surface_statistics"``)."""
+    (each member needs its :data:`FIGURES` and its ``"surface_statistics"``; ``figures`` are
+    :func:`ensemble_figures`' options)."""
     weights = ensemble_weights(members, observed, scale)
-    return {**weights, **ensemble_figures(members, weights["weights"], weights["differences"])}
+    return {**weights, **ensemble_figures(members, weights["weights"], weights["differences"], **figures)}

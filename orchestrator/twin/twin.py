@@ -213,13 +213,15 @@ def parameter_table(calibration) -> list[dict]:
              "identifiable": e.identifiable} for e in calibration.estimates]
 
 
-def _prognose(condition: str, settings: TwinSettings, overrides: dict | None) -> dict:
-    """One reconfigured run and its life (a worker's job: module level, so a process pool can run it)."""
-    from .attractors import member_figures
+def _prognose(condition: str, settings: TwinSettings, overrides: dict | None, scales: dict | None = None) -> dict:
+    """One reconfigured run and its life (a worker's job: module level, so a process pool can run it);
+    with ``scales`` (``{channel: factor}``, :func:`~.attractors.load_scales`), the fatigue is run on
+    its loads scaled by them (:func:`~.attractors.scaled_history`), its amplitudes are its run's."""
+    from .attractors import member_figures, scaled_history
 
     loads, record, reused = load_history(condition, settings, overrides=overrides)
-    life = joint_life(loads, record["mean_rotary_speed"], settings)
-    return {**life, **member_figures(loads, life), "load_history_reused": reused,
+    life = joint_life(scaled_history(loads, scales or {}), record["mean_rotary_speed"], settings)
+    return {**life, **member_figures(loads, life), "load_history_reused": reused, "load_scale": scales or {},
             "label_by_truth": record["label_by_truth"], "surface_statistics": record["surface_statistics"]}
 
 
@@ -234,9 +236,9 @@ def _search(condition: str, settings: TwinSettings, overrides: dict | None) -> d
 
 
 def run_many(condition: str, jobs: list) -> list[dict]:
-    """Each ``(job, settings, overrides)`` of ``jobs`` (``job`` :func:`_prognose`, or :func:`_search`
-    for no fatigue), in local processes (the first job's ``workers``, default one per core) when
-    there are several; in order."""
+    """Each ``(job, settings, overrides, *args)`` of ``jobs`` (``job`` :func:`_prognose`, or
+    :func:`_search` for no fatigue), in local processes (the first job's ``workers``, default one per
+    core) when there are several; in order."""
     import multiprocessing as mp
     import os
     from concurrent.futures import ProcessPoolExecutor
@@ -245,9 +247,9 @@ def run_many(condition: str, jobs: list) -> list[dict]:
         return []
     workers = min(jobs[0][1].workers or os.cpu_count() or 1, len(jobs))
     if workers <= 1:
-        return [job(condition, settings, o) for job, settings, o in jobs]
+        return [job(condition, settings, *rest) for job, settings, *rest in jobs]
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(job, condition, settings, o) for job, settings, o in jobs]
+        futures = [pool.submit(job, condition, settings, *rest) for job, settings, *rest in jobs]
         return [f.result() for f in futures]
 
 
@@ -432,10 +434,12 @@ def calibrated_ensemble(calibration, condition: str, settings: TwinSettings, mea
         ``"prognosed"`` (members with a fatigue prognosis) and ``"prognosed_weight"`` (their share
         of the weight); and the ``extra`` results.
     """
+    from fatigue.geometry import load_joint
     from orchestrator.calibration.statistics import MIN_SECONDS
     from orchestrator.experiments.scenarios import get_scenario
 
-    from .attractors import FATIGUE_FIGURES, FIGURES, MAX_PROGNOSED, carrying, ensemble_figures, ensemble_weights
+    from .attractors import (CHANNELS, FATIGUE_FIGURES, MAX_PROGNOSED, carrying, channel_adjustments,
+                             ensemble_figures, ensemble_weights, load_scales, section_stresses)
 
     observed, scale = observed_statistics(calibration, condition, measurement)
     weighable = observed is not None and settings.duration - get_scenario(condition).settle >= MIN_SECONDS
@@ -447,21 +451,32 @@ def calibrated_ensemble(calibration, condition: str, settings: TwinSettings, mea
     if not jobs:
         return None, extras
     kinds = ["draw"] * len(draws) + ["search"] * len(search)
-    members = [{**{k: r[k] for k in (*FIGURES[:3], "surface_statistics", "label_by_truth")},
-                **dict.fromkeys(FATIGUE_FIGURES), "seed": st.seed, "kind": kind}
+    kept = (*CHANNELS, "halves", "surface_statistics", "label_by_truth")
+    members = [{**{k: r[k] for k in kept}, **dict.fromkeys(FATIGUE_FIGURES), "seed": st.seed, "kind": kind}
                for r, (st, _), kind in zip(runs, jobs, kinds)]
     if identified:
-        members.insert(0, {**{k: identified[k] for k in (*FIGURES, "surface_statistics")},
-                           "label_by_truth": identified.get("label_by_truth"), "seed": settings.seed,
-                           "kind": "medians"})
-        jobs.insert(0, None)
+        members.insert(0, {**{k: identified.get(k) for k in (*kept, *FATIGUE_FIGURES)},
+                           "load_scale": identified.get("load_scale", {}), "seed": settings.seed, "kind": "medians"})
+        jobs.insert(0, (settings, applicable(calibration.values(), calibration.condition, condition)))
     weights = ensemble_weights(members, observed if weighable else None, scale)
+    # the fatigue follows the adjusted amplitudes: each carried member's loads are scaled by its
+    # adjustment first; a member prognosed on other loads (the medians' run, unscaled) is redone
+    scales = load_scales(members, channel_adjustments(members, weights["weights"], weights["differences"]))
     carried = carrying(weights["weights"], most=max(MAX_PROGNOSED, 1 + len(draws)))
+    for i, m in enumerate(members):
+        if m["min_life_s"] is not None and m.get("load_scale") != scales[i]:
+            m.update(dict.fromkeys(FATIGUE_FIGURES))
     todo = [i for i in carried if members[i]["min_life_s"] is None]
-    for i, r in zip(todo, run_many(condition, [(_prognose, *jobs[i]) for i in todo])):
-        members[i].update({f: r[f] for f in FATIGUE_FIGURES})
+    for i, r in zip(todo, run_many(condition, [(_prognose, *jobs[i], scales[i]) for i in todo])):
+        members[i].update({f: r[f] for f in FATIGUE_FIGURES}, load_scale=r["load_scale"])
     prognosed = [i for i, m in enumerate(members) if m["min_life_s"] is not None]
-    return ({"members": members, **weights, **ensemble_figures(members, weights["weights"], weights["differences"]),
+    record_ratio = 1.0
+    if measurement is not None:
+        t = measurement[TIME.name].to_numpy(float)
+        record_ratio = (settings.duration - settings.settle) / max(t[-1] - t[0] - settings.settle, 1e-9)
+    section = section_stresses(load_joint(settings.geometry)[0].string_diameter)
+    figures = ensemble_figures(members, weights["weights"], weights["differences"], record_ratio, section)
+    return ({"members": members, **weights, **figures, "record_ratio": record_ratio, "section": section,
              "draws": len(draws), "searched": len(search), "prognosed": len(prognosed), "fatigued_here": len(todo),
              "prognosed_weight": float(sum(weights["weights"][i] for i in prognosed))}, extras)
 

@@ -57,6 +57,9 @@ CASES = ("SS-M", "BB-M", "WH-L")
 CHANNELS = ("Fz", "Mz", "bending")
 #: The calibrated ensemble's readings: as the twin makes it, its weights alone, and weighted alike.
 ENSEMBLES = ("weighted", "kernel", "alike")
+#: What a kept case's figures hold: 2 with the members' halves and load scales (the fatigue of the
+#: adjusted amplitudes); a case kept in another is redone.
+FORMAT = 2
 
 
 def amplitudes(loads, settle: float) -> dict:
@@ -69,10 +72,10 @@ def amplitudes(loads, settle: float) -> dict:
 def excited(truth: dict) -> dict:
     """Whether each channel of the rig's loads is excited, by the nominal stress amplitude it causes."""
     from fatigue.geometry import load_joint
+    from orchestrator.twin.attractors import section_stresses
 
-    d = load_joint()[0].string_diameter
-    stress = {"Fz": 4 * truth["Fz"] / (np.pi * d**2), "Mz": 16 * truth["Mz"] / (np.pi * d**3),
-              "bending": 32 * truth["bending"] / (np.pi * d**3)}
+    per_load = section_stresses(load_joint()[0].string_diameter)
+    stress = {k: per_load[k] * truth[k] for k in CHANNELS}
     top = max(stress.values())
     return {k: v >= EXCITED * top for k, v in stress.items()}
 
@@ -160,7 +163,9 @@ def prognose_case(case: str, folder: Path, calibration, args) -> dict:
             "calibrated": {k: identified[k] for k in CHANNELS},
             **{f"{w}_life": {k: lives[j][k] for k in keep} for j, w in enumerate(("truth", "nominal"))},
             "calibrated_life": {k: identified[k] for k in keep},
-            "ensemble_members": [{k: m[k] for k in (*FIGURES, "seed", "kind")} for m in members],
+            "ensemble_members": [{k: m.get(k) for k in (*FIGURES, "halves", "load_scale", "seed", "kind")}
+                                 for m in members],
+            "format": FORMAT,
             "weighted": {k: v for k, v in ensemble.items() if k != "members"}, "twin_cost": twin_cost}
 
 
@@ -171,11 +176,10 @@ def readings(row: dict) -> dict:
 
     members, e = row["ensemble_members"], row["weighted"]
     n = len(members)
-    # a row kept without the differences holds the weighted readings the twin made
-    weighted = {**e, **ensemble_figures(members, e["weights"], e["differences"])} if "differences" in e else e
-    return {**row, "weighted": weighted,
-            "kernel": {**e, **ensemble_figures(members, e["weights"])},
-            "alike": {**e, **ensemble_figures(members, [1.0 / n] * n), "effective_members": float(n)}}
+    options = {"record_ratio": e["record_ratio"], "section": e["section"]}
+    return {**row, "weighted": {**e, **ensemble_figures(members, e["weights"], e["differences"], **options)},
+            "kernel": {**e, **ensemble_figures(members, e["weights"], **options)},
+            "alike": {**e, **ensemble_figures(members, [1.0 / n] * n, **options), "effective_members": float(n)}}
 
 
 def main(argv=None) -> int:
@@ -233,7 +237,7 @@ def main(argv=None) -> int:
         done = folder / f"figures_{how}.json"
         row = json.loads(done.read_text()) if done.exists() else None
         if row is None or row["duration"] != args.duration or row.get("members") != args.members \
-                or row.get("states") != args.states:
+                or row.get("states") != args.states or row.get("format") != FORMAT:
             row = prognose_case(case, folder, calibration, args)
             write_json(row, done)
         rows.append(readings(row))
@@ -318,6 +322,13 @@ def print_table(rows: list, how: str) -> None:
                   f"part {row['twin_cost']['cpu_s']:.0f} CPU-s, {row['twin_cost']['wall_s']:.0f} s wall")
             print("  heaviest members (kind, seed, weight, Fz std [N]): " + "; ".join(
                 f"{members[i]['kind']} {members[i]['seed']} {e['weights'][i]:.2f} {members[i]['Fz']:.3g}" for i in heavy))
+            print("  regression adjustment (shift of the log amplitude, its standard error): " + "; ".join(
+                f"{c} {'applied' if e[c]['adjusted'] else 'declined'} ({e[c]['shift']:+.3f}, {e[c]['shift_se']:.3f})"
+                if e[c]["shift"] is not None else f"{c} none" for c in CHANNELS))
+            for f in (*CHANNELS, "equivalent_stress_Pa", "min_life_s"):
+                if e[f]["sd"]:
+                    print(f"  5-95 % of {f}: sd in log " + ", ".join(f"{k} {v:.3f}" for k, v in e[f]["sd"].items())
+                          + (f" (life on stress slope {e[f]['slope']:.1f})" if "slope" in e[f] else ""))
     for which, ok in met.items():
         if ok:
             extra = (f"; the truth inside the 5-95 % interval in {sum(inside[which])} of {len(inside[which])}"
