@@ -197,29 +197,31 @@ class Adjustment:
 
     ``values`` are the members' log amplitudes moved to the measurement (fit + leave-one-out
     residual); ``shift`` the move it makes to the weighted members, ``-beta . zbar`` (``zbar`` the
-    weighted mean of their scaled differences), and ``shift_se`` that move's standard error from the
-    fit's covariance. ``applied`` when ``|shift| > shift_se``: left out, the shift is the bias the
-    weights alone keep; taken, its error is ``shift_se``; so the adjustment helps, in expected squared
-    error, where the move it makes exceeds its own uncertainty (a move within its noise is the noise
-    of a fit that extrapolates). ``residual_var`` is the weighted
-    variance of ``values`` under the regression's kernel (the members the statistics do not tell apart).
+    weighted mean of their scaled differences), and ``shift_se`` that move's standard error.
+    Applied, the reading's squared error is ``shift_se**2``; declined, it is the bias the weights
+    keep, estimated without bias by ``shift**2 - shift_se**2`` (``E[shift^2]`` is the bias squared
+    plus ``shift_se**2``). So the adjustment helps, in expected squared error, where
+    ``shift**2 > 2 shift_se**2``; and only where the measurement lies ``inside`` the members' cloud
+    (its leverage no larger than the largest member's: Montgomery, Peck and Vining, "hidden
+    extrapolation"), as a fit's standard error says nothing of its bias outside the data
+    (:attr:`applied`). ``residual_var`` is the weighted variance of ``values`` under the
+    regression's kernel (the members the statistics do not tell apart).
     """
 
     values: np.ndarray
     shift: float
     shift_se: float
     residual_var: float
+    inside: bool
 
     @property
     def applied(self) -> bool:
-        return abs(self.shift) > self.shift_se
+        return self.inside and self.shift**2 > 2.0 * self.shift_se**2
 
     @property
     def error_var(self) -> float:
-        """Squared error of the reading the guard chooses, at the measurement: ``shift_se**2``
-        applied; declined, the bias the weights keep, whose estimate ``shift**2 - shift_se**2``
-        (``E[shift^2]`` is the bias squared plus ``shift_se**2``) is negative there: none."""
-        return self.shift_se**2 if self.applied else 0.0
+        """Squared error of the reading the guard chooses, at the measurement (see the class)."""
+        return self.shift_se**2 if self.applied else max(self.shift**2 - self.shift_se**2, 0.0)
 
 
 def regression_kernel(differences) -> np.ndarray:
@@ -249,8 +251,8 @@ def regression_adjustment(log_values, differences, weights) -> Adjustment | None
     pulls the slope to zero and its variance with it, and what is uncertain there is the slope's
     bias, which the prior's share of ``G^-1`` carries. Where the measurement
     lies off the members' cloud along a direction they hardly span, the fit extrapolates: the move is
-    large and its error larger (WH-L's bending: +0.74 in log, standard error 5.7), and the guard
-    keeps the weights' reading.
+    large and its error larger (WH-L's bending: +0.74 in log, standard error 5.0, the measurement's
+    leverage 1600 against the members' 18 at most), and the guard keeps the weights' reading.
 
     None for an ensemble with fewer than :data:`REGRESSION_MEMBERS_PER_STATISTIC` members per statistic.
 
@@ -278,7 +280,10 @@ def regression_adjustment(log_values, differences, weights) -> Adjustment | None
     zbar = np.average(z, axis=0, weights=np.asarray(weights, float))
     shift_se = float(np.sqrt(s2 * zbar @ gram_inv @ zbar))
     mean = np.average(adjusted, weights=w)
-    return Adjustment(adjusted, float(-fit.coef_ @ zbar), shift_se, float(np.average((adjusted - mean) ** 2, weights=w)))
+    at_measurement = -np.average(z, axis=0, weights=w)  # z = 0, centred
+    inside = bool(at_measurement @ gram_inv @ at_measurement <= np.max(np.einsum("ij,jk,ik->i", centred, gram_inv, centred)))
+    return Adjustment(adjusted, float(-fit.coef_ @ zbar), shift_se, float(np.average((adjusted - mean) ** 2, weights=w)),
+                      inside)
 
 
 def carrying(weights, share: float = CARRIED, most: int = MAX_PROGNOSED) -> list[int]:
@@ -356,7 +361,7 @@ def ensemble_figures(members: list, weights, differences=None, record_ratio: flo
     :data:`Z90` sds of the normal whose variance sums what the few effective members leave out
     (``"sd"``, each part's sd in log):
 
-    - ``fit``: the chosen reading's error at the measurement (:attr:`Adjustment.error_var`);
+    - ``fit``: the chosen reading's squared error at the measurement (:attr:`Adjustment.error_var`);
     - ``attractor``: the spread of the members the statistics do not tell apart (the variance of
       the chosen reading under the regression's kernel, :func:`regression_kernel`, or the weights
       without differences), less their records' share: attractors and the posterior's parameters;
