@@ -172,9 +172,10 @@ def calibration_section(prog: dict) -> list[str]:
     cost = prog["nominal_and_interval_cost"]
     if band and "figures" in band:
         f = band["figures"]
+        adjusted = [k for k in ("Fz", "Mz", "bending") if f[k].get("adjusted")]
         parts.append(" Bit-joint load amplitudes over that ensemble (std after the start-up"
-                     + (", moved to the measurement's statistics by a regression adjustment" if f["Fz"].get("adjusted")
-                        else "") + "): " + ", ".join(
+                     + (f"; {', '.join(adjusted)} moved to the measurement's statistics by a regression adjustment, "
+                        "and the stress and life of their loads so scaled" if adjusted else "") + "): " + ", ".join(
                          f"{name} {f[k]['median']:.4g} {unit} (5-95 % {f[k]['q05']:.4g} to {f[k]['q95']:.4g})"
                          for k, name, unit in (("Fz", "Fz", "N"), ("Mz", "Mz", "N.m"), ("bending", "bending", "N.m")))
                      + ".")

@@ -419,18 +419,24 @@ def calibrated_ensemble(calibration, condition: str, settings: TwinSettings, mea
     long enough for the statistics), an attractor search of ``settings.attractor_states`` initial
     states at the posterior medians; each from an initial state of its own. Every member is first
     run for its loads and surface statistics only and weighted against the measurement's
-    (:func:`~.attractors.ensemble_weights`); only the heaviest, holding
-    :data:`~.attractors.CARRIED` of the weight, get a fatigue prognosis
-    (:func:`~.attractors.carrying`). ``extra`` (``(job, settings, overrides)``, e.g. the nominal
-    rig's prognosis) shares the first pool.
+    (:func:`~.attractors.ensemble_weights`), and its load amplitudes regression-adjusted to the
+    measurement where the adjustment's guard finds it helps (:func:`~.attractors.channel_adjustments`);
+    only the heaviest, holding :data:`~.attractors.CARRIED` of the weight, get a fatigue prognosis
+    (:func:`~.attractors.carrying`), of their loads scaled by their adjustments
+    (:func:`~.attractors.load_scales`), so that stress and life follow the adjusted amplitudes.
+    The intervals (:func:`~.attractors.ensemble_figures`) take the rig's record noise at the
+    twin's run over the measurement's length. ``extra`` (``(job, settings, overrides)``, e.g. the
+    nominal rig's prognosis) shares the first pool.
 
     Returns
     -------
     (dict or None, list)
         The ensemble (None when it has no member beside ``identified``): ``"members"`` (each one's
-        figures, stress and life None where it got no fatigue prognosis, ``"seed"``, ``"kind"``:
-        medians, draw or search, ``"label_by_truth"``), the weights (:func:`~.attractors.ensemble_weights`),
-        the figures (:func:`~.attractors.ensemble_figures`), ``"draws"``, ``"searched"``,
+        figures, stress and life None where it got no fatigue prognosis, ``"load_scale"`` of the
+        loads its fatigue was run on, ``"halves"``, ``"seed"``, ``"kind"``: medians, draw or
+        search, ``"label_by_truth"``), the weights (:func:`~.attractors.ensemble_weights`), the
+        figures (:func:`~.attractors.ensemble_figures`) with the ``"record_ratio"`` and
+        ``"section"`` they were read with, ``"draws"``, ``"searched"``,
         ``"prognosed"`` (members with a fatigue prognosis) and ``"prognosed_weight"`` (their share
         of the weight); and the ``extra`` results.
     """

@@ -26,12 +26,17 @@ its ensemble as ``drilltwin twin`` makes it (that run, ``--members`` posterior d
 attractor search of ``--states`` initial states at the medians, each from an initial state of its
 own, run for their loads and surface statistics; :mod:`orchestrator.twin.attractors`): weighted by
 how well each member's surface statistics match the rig's measurement, the load amplitudes
-regression-adjusted to the measurement's statistics, the fatigue run for the members holding 95 %
-of the weight ("weighted"); the same weights without the adjustment ("kernel"); weighted alike
-("alike"; stress and life over the members with a fatigue prognosis). An ensemble's figure is its
-weighted median; the table also says whether the truth lies inside its weighted 5-95 % interval.
+regression-adjusted to the measurement's statistics where the adjustment's guard finds it helps,
+the fatigue run for the members holding 95 % of the weight on their loads scaled by their
+adjustments ("weighted"); the same weights without the adjustment of the amplitudes ("kernel"; its
+stress and life are the weighted ones'); weighted alike ("alike"; stress and life over the members
+with a fatigue prognosis). An ensemble's figure is its weighted median; the table also says whether
+the truth lies inside its 5-95 % interval (:func:`orchestrator.twin.attractors.ensemble_figures`).
 Per case it prints the members searched, how many got a fatigue prognosis and the weight they hold,
-the heaviest members, and the CPU and wall time of the twin's part.
+the heaviest members, what the guard decided per amplitude, the parts of each interval, and the
+CPU and wall time of the twin's part. A case's members are kept in ``WORK/CASE/figures_*.json``
+(amplitudes, halves, load scales, stress and life, weights, scaled differences), so the readings
+are recomputed from them without a run.
 
 Errors are twin / truth - 1; the life ratio is twin / truth. A channel counts as excited when the
 nominal stress amplitude it causes in the string (std of 4 Fz / (pi d^2), 16 Mz / (pi d^3),

@@ -124,3 +124,26 @@ def test_scaled_history_scales_each_channels_std_about_its_mean():
     assert out["Mz"].equals(loads["Mz"]) and out["Fx"].equals(loads["Fx"])
     bending = np.hypot(loads["Mx"], loads["My"]).std()
     assert np.hypot(out["Mx"], out["My"]).std() == pytest.approx(0.8 * bending, rel=0.01)
+
+
+@pytest.mark.slow
+def test_the_fatigue_of_a_real_run_follows_its_scaled_amplitudes(tmp_path):
+    """A short SS-M run through the real fatigue model (a coarse mesh): its prognosis on the loads
+    scaled up by 20 % on Fz has the larger equivalent stress and the shorter life, the stress by no
+    more than the scale (the mean load is not scaled)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_calibrated_rig import COARSE_JOINT
+
+    from orchestrator.twin.twin import TwinSettings, _prognose
+
+    (tmp_path / "joint.toml").write_text(COARSE_JOINT)
+    settings = TwinSettings(duration=4.0, geometry=str(tmp_path / "joint.toml"))
+    raw = _prognose("SS-M", settings, None)
+    up = _prognose("SS-M", settings, None, {"Fz": 1.2})
+    ratio = up["equivalent_stress_Pa"] / raw["equivalent_stress_Pa"]
+    print(f"equivalent stress x{ratio:.4f}, life x{up['min_life_s'] / raw['min_life_s']:.3g} for Fz's std x1.2")
+    assert 1.0 < ratio <= 1.2 + 1e-9 and up["min_life_s"] < raw["min_life_s"]
+    assert up["Fz"] == raw["Fz"] and up["load_scale"] == {"Fz": 1.2}  # the member's amplitudes are its run's
