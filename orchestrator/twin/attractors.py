@@ -339,7 +339,7 @@ def _parts(x, w, spread_w, record_var: float, record_ratio: float, error_var: fl
     causes them (see :func:`ensemble_figures`)."""
     spread = float(np.average((x - np.average(x, weights=spread_w)) ** 2, weights=spread_w))
     n_eff = 1.0 / np.sum(np.asarray(w) ** 2)
-    return {"fit": error_var, "attractor": max(spread - record_var, 0.0), "record": record_var * record_ratio,
+    return {"fit": error_var, "unresolved": max(spread - record_var, 0.0), "record": record_var * record_ratio,
             "median": 0.5 * np.pi * spread / n_eff}
 
 
@@ -362,7 +362,7 @@ def ensemble_figures(members: list, weights, differences=None, record_ratio: flo
     (``"sd"``, each part's sd in log):
 
     - ``fit``: the chosen reading's squared error at the measurement (:attr:`Adjustment.error_var`);
-    - ``attractor``: the spread of the members the statistics do not tell apart (the variance of
+    - ``unresolved``: the spread of the members the statistics do not tell apart (the variance of
       the chosen reading under the regression's kernel, :func:`regression_kernel`, or the weights
       without differences), less their records' share: attractors and the posterior's parameters;
     - ``record``: the chaos of the rig's finite record, the members' record variance

@@ -90,7 +90,7 @@ def test_the_interval_names_its_parts(rng):
     record = np.mean(halves**2) / 4
     spread = np.var(log_fz)
     assert out["sd"]["record"] == pytest.approx(np.sqrt(0.4 * record))
-    assert out["sd"]["attractor"] == pytest.approx(np.sqrt(spread - record))
+    assert out["sd"]["unresolved"] == pytest.approx(np.sqrt(spread - record))
     assert out["sd"]["median"] == pytest.approx(np.sqrt(np.pi / 2 * spread / n))
     assert out["sd"]["fit"] == 0.0
     sd = np.sqrt(0.4 * record + spread - record + np.pi / 2 * spread / n)
@@ -109,9 +109,9 @@ def test_stress_and_life_intervals_follow_the_amplitudes_through_the_section_and
     out = ensemble_figures(members, np.full(n, 1 / n), section=section)
     nominal = {c: section[c] * out[c]["median"] for c in ("Fz", "Mz", "bending")}
     share = nominal["Fz"] ** 2 / sum(v**2 for v in nominal.values())
-    assert out["equivalent_stress_Pa"]["sd"]["attractor"] == pytest.approx(share * out["Fz"]["sd"]["attractor"])
+    assert out["equivalent_stress_Pa"]["sd"]["unresolved"] == pytest.approx(share * out["Fz"]["sd"]["unresolved"])
     assert out["min_life_s"]["slope"] == pytest.approx(-10.0)
-    assert out["min_life_s"]["sd"]["attractor"] == pytest.approx(10.0 * out["equivalent_stress_Pa"]["sd"]["attractor"])
+    assert out["min_life_s"]["sd"]["unresolved"] == pytest.approx(10.0 * out["equivalent_stress_Pa"]["sd"]["unresolved"])
 
 
 def test_scaled_history_scales_each_channels_std_about_its_mean():
