@@ -327,19 +327,25 @@ def scaled_history(loads, scales: dict):
 def _record_var(members: list, weights, channel: str) -> float:
     """Variance of a member's log amplitude of ``channel`` from the finiteness of its record, from the
     halves of the members' runs (``"halves"``: log std of the first half minus the second's): the
-    halves' variances are twice the whole run's, so ``E[d^2] / 4``; 0 for members without halves."""
+    halves' variances are twice the whole run's, so their difference's variance over 4, taken about
+    its weighted mean, as the start-up's decay makes the first half's the larger in every member
+    alike (by 1.9 in log in WH-L's bending), and what every run shares is no noise; 0 for members
+    without halves."""
     d = [m.get("halves", {}).get(channel) for m in members]
     if any(x is None for x in d):
         return 0.0
-    return float(np.average(np.square(d), weights=weights) / 4.0)
+    d = np.asarray(d, float)
+    return float(np.average((d - np.average(d, weights=weights)) ** 2, weights=weights) / 4.0)
 
 
 def _parts(x, w, spread_w, record_var: float, record_ratio: float, error_var: float) -> dict:
     """The variances of a figure's log around the weighted median of ``x`` under ``w``, by what
-    causes them (see :func:`ensemble_figures`)."""
+    causes them (see :func:`ensemble_figures`); the members' record noise is part of their spread,
+    so at most all of it."""
     spread = float(np.average((x - np.average(x, weights=spread_w)) ** 2, weights=spread_w))
+    record_var = min(record_var, spread)
     n_eff = 1.0 / np.sum(np.asarray(w) ** 2)
-    return {"fit": error_var, "unresolved": max(spread - record_var, 0.0), "record": record_var * record_ratio,
+    return {"fit": error_var, "unresolved": spread - record_var, "record": record_var * record_ratio,
             "median": 0.5 * np.pi * spread / n_eff}
 
 
@@ -365,9 +371,10 @@ def ensemble_figures(members: list, weights, differences=None, record_ratio: flo
     - ``unresolved``: the spread of the members the statistics do not tell apart (the variance of
       the chosen reading under the regression's kernel, :func:`regression_kernel`, or the weights
       without differences), less their records' share: attractors and the posterior's parameters;
-    - ``record``: the chaos of the rig's finite record, the members' record variance
-      (:func:`_record_var`, from their halves) times ``record_ratio`` (the twin's run over the
-      measurement's length);
+    - ``record``: the chaos of the rig's finite record: the members' record variance
+      (:func:`_record_var`, from their halves under the same kernel, at most their spread) times
+      ``record_ratio`` (the twin's run over the measurement's length; the variance of a std's log
+      falls as the record's length);
     - ``median``: the weighted median's own sampling variance, ``pi / 2`` spread over the weights'
       effective members.
 
@@ -390,7 +397,7 @@ def ensemble_figures(members: list, weights, differences=None, record_ratio: flo
         a = adjustments[c]
         x = a.values if a is not None and a.applied else v
         median = weighted_quantiles(x, w, [0.5])[0]
-        channel_parts[c] = _parts(x, w, spread_w, _record_var(members, w, c), record_ratio,
+        channel_parts[c] = _parts(x, w, spread_w, _record_var(members, spread_w, c), record_ratio,
                                   0.0 if a is None else a.error_var)
         out[c] = {**_band(median, channel_parts[c]), "adjusted": bool(a is not None and a.applied),
                   "shift": None if a is None else a.shift, "shift_se": None if a is None else a.shift_se}

@@ -87,7 +87,7 @@ def test_the_interval_names_its_parts(rng):
                 "equivalent_stress_Pa": 1e7, "min_life_s": 1e9} for v, d in zip(log_fz, halves)]
     w = np.full(n, 1.0 / n)
     out = ensemble_figures(members, w, record_ratio=0.4)["Fz"]
-    record = np.mean(halves**2) / 4
+    record = np.var(halves) / 4
     spread = np.var(log_fz)
     assert out["sd"]["record"] == pytest.approx(np.sqrt(0.4 * record))
     assert out["sd"]["unresolved"] == pytest.approx(np.sqrt(spread - record))
