@@ -7,7 +7,10 @@ state, so the twin runs an ensemble (posterior draws, each from an initial state
 weights each member by how close its surface statistics come to the measurement's, as ABC does
 (Beaumont, Zhang and Balding 2002, kernel-weighted rejection): on the distance the calibration
 uses (each statistic's difference over its scale, :func:`orchestrator.calibration.statistics.scales`).
-Its prognosis is the weighted median and 5-95 % interval over the members.
+Its prognosis is the weighted median over the members, the load amplitudes regression-adjusted to
+the measurement where a guard finds it helps (:func:`regression_adjustment`) and the stress and life
+those of the members' loads scaled to their adjusted amplitudes (:func:`scaled_history`); its 5-95 %
+interval carries what the few effective members leave out, part by part (:func:`ensemble_figures`).
 """
 
 from __future__ import annotations
