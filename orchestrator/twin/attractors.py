@@ -387,8 +387,11 @@ def ensemble_figures(members: list, weights, differences=None, record_ratio: flo
     the amplitudes' propagated: the stress's log moves with each amplitude's by its share of the
     squared nominal stresses (a root-sum-square of the channels), the life's with the stress's by
     the slope of log life on log stress over those members (weighted least squares: the life curve
-    as the members' load spectra meet it). Without it, or with fewer than three such members, the
-    weighted 5 % and 95 % quantiles of their own values.
+    as the members' load spectra meet it); their ``unresolved`` part is at least the members' own
+    weighted scatter less the record's part, as the stress hangs on more than the three stds (the
+    channels' phases, their peaks: SS-M's stresses scatter by 5 % where its amplitudes' propagated
+    by 1 %). Without ``section``, or with fewer than three such members, the weighted 5 % and 95 %
+    quantiles of their own values.
     """
     w = np.asarray(weights, float)
     z = None if differences is None else np.asarray(differences, float)
@@ -420,9 +423,12 @@ def ensemble_figures(members: list, weights, differences=None, record_ratio: flo
     nominal = {c: section[c] * out[c]["median"] for c in CHANNELS}
     share = {c: nominal[c] ** 2 / sum(s**2 for s in nominal.values()) for c in CHANNELS}
     stress_parts = {p: sum(share[c] ** 2 * channel_parts[c][p] for c in CHANNELS) for p in channel_parts[CHANNELS[0]]}
+    life_parts = {p: slope**2 * v for p, v in stress_parts.items()}
+    for x, parts in ((stress, stress_parts), (life, life_parts)):
+        own = float(np.average((x - np.average(x, weights=wf)) ** 2, weights=wf))
+        parts["unresolved"] = max(parts["unresolved"], own - parts["record"])
     out["equivalent_stress_Pa"] = {**_band(weighted_quantiles(stress, wf, [0.5])[0], stress_parts), "adjusted": scaled}
-    out["min_life_s"] = {**_band(weighted_quantiles(life, wf, [0.5])[0], {p: slope**2 * v for p, v in stress_parts.items()}),
-                         "adjusted": scaled, "slope": slope}
+    out["min_life_s"] = {**_band(weighted_quantiles(life, wf, [0.5])[0], life_parts), "adjusted": scaled, "slope": slope}
     return out
 
 

@@ -103,15 +103,24 @@ def test_stress_and_life_intervals_follow_the_amplitudes_through_the_section_and
     n = 8
     fz = 10.0 * np.exp(0.1 * rng.normal(size=n))
     stress = 1e7 * (fz / 10.0) ** 0.8
-    members = [{"Fz": float(f), "Mz": 0.05, "bending": 2e-4, "equivalent_stress_Pa": float(s),
+    members = [{"Fz": float(f), "Mz": 0.002, "bending": 2e-4, "equivalent_stress_Pa": float(s),
                 "min_life_s": float(1e9 * (s / 1e7) ** -10)} for f, s in zip(fz, stress)]
     section = section_stresses(6.35e-3)
     out = ensemble_figures(members, np.full(n, 1 / n), section=section)
     nominal = {c: section[c] * out[c]["median"] for c in ("Fz", "Mz", "bending")}
     share = nominal["Fz"] ** 2 / sum(v**2 for v in nominal.values())
+    # the stress's own scatter (0.8 of Fz's) is below the amplitudes' propagated (share ~ 1 of it)
+    assert share > 0.95
     assert out["equivalent_stress_Pa"]["sd"]["unresolved"] == pytest.approx(share * out["Fz"]["sd"]["unresolved"])
     assert out["min_life_s"]["slope"] == pytest.approx(-10.0)
     assert out["min_life_s"]["sd"]["unresolved"] == pytest.approx(10.0 * out["equivalent_stress_Pa"]["sd"]["unresolved"])
+    # a stress that scatters beyond what the amplitudes explain widens its own interval
+    for m, k in zip(members, np.exp(0.1 * rng.normal(size=n))):
+        m["equivalent_stress_Pa"] *= k
+    out = ensemble_figures(members, np.full(n, 1 / n), section=section)
+    own = np.var(np.log([m["equivalent_stress_Pa"] for m in members]))
+    assert out["equivalent_stress_Pa"]["sd"]["unresolved"] == pytest.approx(np.sqrt(max(
+        own - out["equivalent_stress_Pa"]["sd"]["record"] ** 2, (share * out["Fz"]["sd"]["unresolved"]) ** 2)))
 
 
 def test_scaled_history_scales_each_channels_std_about_its_mean():
